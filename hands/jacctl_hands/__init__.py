@@ -1,0 +1,1 @@
+"""jacctl's built-in hands, registered through entry points."""

@@ -1,0 +1,132 @@
+"""A MuJoCo hand holding a pen: the base the simulated hand plugins share.
+
+A subclass supplies ``_build() -> (MjModel, Grasp)``. The model must contain a
+keyframe ``grasp`` in which the pen is held, a site ``pen_tip`` on the pen body,
+and position actuators for the controlled joints. The command space is
+``data.ctrl`` of the controlled actuators; the measured joints are their
+``actuator_length`` / ``actuator_velocity`` (which also covers tendon-driven joints).
+
+The paper frame of a simulated hand is the world frame (x, y horizontal, z up).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from jacctl import HandInfo, JacctlError, SimulatedHand
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A pen grasp: the keyframe, the controlled actuators and the excitation poses."""
+
+    qpos: np.ndarray
+    ctrl: np.ndarray
+    controlled: tuple[str, ...]
+    grip_poses: np.ndarray
+    scene: dict
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Grasp":
+        try:
+            d = json.loads(Path(path).read_text())
+            return cls(
+                qpos=np.asarray(d["qpos"], float),
+                ctrl=np.asarray(d["ctrl"], float),
+                controlled=tuple(d["controlled"]),
+                grip_poses=np.asarray(d["grip_poses"], float),
+                scene=dict(d.get("scene", {})),
+            )
+        except FileNotFoundError:
+            raise JacctlError(f"grasp file {path} does not exist") from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
+
+
+class MujocoHand(SimulatedHand):
+    """Shared MuJoCo plumbing: keyframe start, ctrl commands, tip and grasp checks."""
+
+    #: distance the pen may move away from its grasped position before it counts as lost (m)
+    lost_distance = 0.03
+    #: how long the pen may touch no finger before it counts as lost (s)
+    lost_contact_s = 0.5
+
+    def _build(self) -> tuple[mujoco.MjModel, Grasp]:
+        raise NotImplementedError
+
+    def open(self, rng: np.random.Generator) -> HandInfo:
+        model, grasp = self._build()
+        self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "grasp")
+        if key >= 0:
+            mujoco.mj_resetDataKeyframe(model, self.data, key)
+        else:
+            self.data.qpos[:] = grasp.qpos
+            self.data.ctrl[:] = grasp.ctrl
+        mujoco.mj_forward(model, self.data)
+        ids = []
+        for name in grasp.controlled:
+            i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+            if i < 0:
+                raise JacctlError(f"grasp names actuator {name!r}, which the model does not have")
+            ids.append(i)
+        self.ids = np.array(ids)
+        self.tip_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "pen_tip")
+        self.pen_body = int(model.site_bodyid[self.tip_id])
+        self.pen_geoms = set(np.flatnonzero(model.geom_bodyid == self.pen_body).tolist())
+        self.world_geoms = set(np.flatnonzero(model.geom_bodyid == 0).tolist())
+        self.pen_start = self.data.xpos[self.pen_body].copy()
+        self._last_contact_t = self.data.time
+
+        lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
+        q_grip = np.clip(self.data.ctrl[self.ids].copy(), lower, upper)
+        start_noise = getattr(self.config, "start_noise", 0.0)
+        if start_noise:
+            q_grip = np.clip(q_grip + rng.uniform(-start_noise, start_noise, q_grip.size),
+                             lower, upper)
+        self.data.ctrl[self.ids] = q_grip
+        self.info = HandInfo(
+            joints=tuple(n.split(":")[-1].removeprefix("A_") for n in grasp.controlled),
+            lower=lower, upper=upper,
+            max_rate=np.full(len(ids), float(self.config.max_rate)),
+            q_grip=q_grip, grip_poses=np.clip(grasp.grip_poses, lower, upper),
+            task_axes=self.config.task,
+        )
+        return self.info
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def advance(self, t: float) -> None:
+        n = int(round((t - self.data.time) / self.model.opt.timestep))
+        if n > 0:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def read(self):
+        return (self.data.actuator_length[self.ids].copy(),
+                self.data.actuator_velocity[self.ids].copy())
+
+    def command(self, q) -> None:
+        self.data.ctrl[self.ids] = q
+
+    def true_tip(self):
+        return self.data.site_xpos[self.tip_id]
+
+    def pen_held(self) -> bool:
+        if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:
+            return False
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if (g1 in self.pen_geoms) != (g2 in self.pen_geoms):
+                other = g2 if g1 in self.pen_geoms else g1
+                if other not in self.world_geoms:
+                    self._last_contact_t = d.time
+                    return True
+        return d.time - self._last_contact_t <= self.lost_contact_s

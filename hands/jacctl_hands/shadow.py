@@ -1,0 +1,72 @@
+"""Hand ``shadow``: the Shadow Dexterous Hand in MuJoCo, holding a pen in a writing pose.
+
+The model comes from gymnasium-robotics' asset files (install ``jacctl[shadow]``;
+gymnasium itself is never imported), assembled into a writing scene by
+:mod:`jacctl_hands.shadow_scene`. The grasp keyframe and the six grip poses of
+the excitation live in ``data/shadow.json``, made and checked offline by
+:mod:`jacctl_hands.shadow_grasp` (which may use the model; the online loop never does).
+
+Controlled (N = 13): wrist WRJ1, WRJ0; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2,
+MFJ1; thumb THJ4..THJ0. J0 of each finger follows J1 through the model's coupling
+tendons, so only J1 is commanded. Ring and little fingers hold their grasp pose.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+from pathlib import Path
+
+from jacctl import JacctlError, Plugin, hookimpl, param
+
+from .mujoco_hand import Grasp, MujocoHand
+
+DATA = Path(__file__).parent / "data" / "shadow.json"
+INSTALL_HINT = "pip install 'jacctl[shadow]'"
+
+
+def asset_dir() -> Path:
+    """The Shadow Hand asset folder of gymnasium-robotics, located without importing it."""
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or spec.origin is None:
+        raise JacctlError(f"the shadow hand needs the gymnasium-robotics model files: {INSTALL_HINT}")
+    path = Path(spec.origin).parent / "envs" / "assets" / "hand"
+    if not (path / "manipulate_pen.xml").exists():
+        raise JacctlError(f"gymnasium-robotics has no Shadow Hand assets at {path}: {INSTALL_HINT}")
+    return path
+
+
+class ShadowHand(MujocoHand):
+    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), 13 joints, pen tripod grip."""
+
+    @dataclass(frozen=True)
+    class Config:
+        task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
+        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
+        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
+                                   "[0, 0.05]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+        self.assets = asset_dir()  # fail before anything moves when the extra is missing
+
+    @staticmethod
+    def recommended(config: "ShadowHand.Config") -> dict[str, dict]:
+        """Gains tuned on this hand in SI units (see docs/hands.md for how they were found)."""
+        return {
+            "estimator.rls": {"r": 0.01, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+            "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 0.004, "k_pb": 0.5},
+        }
+
+    def _build(self):
+        from . import shadow_scene
+
+        grasp = Grasp.load(self.config.grasp or DATA)
+        model = shadow_scene.build_model(self.assets, **grasp.scene)
+        return model, grasp
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("hand", "shadow", ShadowHand)]

@@ -1,0 +1,29 @@
+"""jacctl: robot hands that write with a grasped pen by learning their task Jacobian online.
+
+The core is small: five interfaces (:mod:`jacctl.interfaces`), the loop
+(:mod:`jacctl.loop`), configuration (:mod:`jacctl.config`), the plugin manager
+(:mod:`jacctl.plugins`), the run folder and metrics, and the CLI. Every concrete
+hand, sensor, estimator, controller and task is a plugin found through the
+``jacctl`` entry-point group.
+
+    import jacctl
+    result = jacctl.run(hand="shadow", task="circle", seed=0)
+    print(result.summary["metrics"]["rmse_xyz_mm"])
+"""
+
+__version__ = "0.1.0"
+
+from .config import param  # noqa: E402
+from .errors import ConfigError, JacctlError, PluginError  # noqa: E402
+from .interfaces import (  # noqa: E402
+    Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task,
+)
+from .loop import Loop, RunConfig  # noqa: E402
+from .plugins import Plugin, PluginManager, hookimpl  # noqa: E402
+from .api import plan, run  # noqa: E402
+
+__all__ = [
+    "Controller", "ConfigError", "Estimator", "Hand", "HandInfo", "JacctlError", "Loop",
+    "Measurement", "Plugin", "PluginError", "PluginManager", "RunConfig", "Sensor",
+    "SimulatedHand", "Task", "hookimpl", "param", "plan", "run",
+]

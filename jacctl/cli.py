@@ -1,0 +1,141 @@
+"""The ``jacctl`` command line: ``jacctl run``, ``jacctl plugins``.
+
+User errors (:class:`jacctl.JacctlError`) print one line to stderr and exit 2;
+a run that ends as "diverged" or "aborted" exits 1 after writing its folder.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+import click
+
+from . import __version__, api
+from .config import describe, parse_set
+from .errors import JacctlError
+from .metrics import NAMES
+from .plugins import KINDS, PluginManager
+
+
+class _Progress:
+    """A one-line live display: phase, simulated time, tracking error."""
+
+    def __init__(self, stream):
+        self.stream, self.last, self.tty = stream, -1.0, stream.isatty()
+
+    def __call__(self, t: float, total: float, phase: str, err_mm: float) -> None:
+        step = 0.2 if self.tty else 10.0
+        if t - self.last < step and t < total:
+            return
+        self.last = t
+        frac = min(t / total, 1.0) if total > 0 else 1.0
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        err = f"  error {err_mm:6.3f} mm" if phase == "track" else ""
+        line = f"[{bar}] {t:6.1f}/{total:.0f} s  {phase:<6}{err}"
+        if self.tty:
+            self.stream.write("\r" + line)
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self.last >= 0:
+            self.stream.write("\n")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="jacctl")
+def cli():
+    """Make a robot hand write with a grasped pen by learning its task Jacobian online."""
+
+
+@cli.command()
+@click.option("--hand", help=f"hand plugin (default {api.DEFAULTS['hand']})")
+@click.option("--task", help=f"task plugin (default {api.DEFAULTS['task']})")
+@click.option("--sensor", help=f"sensor plugin (default {api.DEFAULTS['sensor']})")
+@click.option("--estimator", help=f"estimator plugin (default {api.DEFAULTS['estimator']})")
+@click.option("--controller", help=f"controller plugin (default {api.DEFAULTS['controller']})")
+@click.option("--seed", type=int, help="random seed (default 0)")
+@click.option("--duration", type=float, help="tracking time in seconds (default: the task's)")
+@click.option("--out", type=click.Path(file_okay=False), help="run folder (default runs/<...>)")
+@click.option("--config", "config_file", type=click.Path(dir_okay=False),
+              help="TOML run file with [run], [hand], [estimator], ... tables")
+@click.option("--set", "sets", multiple=True, metavar="KIND.FIELD=VALUE",
+              help="override one config field, e.g. --set estimator.r=0.01 (repeatable)")
+@click.option("--quiet", is_flag=True, help="no progress display")
+def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
+        quiet):
+    """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
+    overrides = parse_set(sets)
+    if seed is not None:
+        overrides.setdefault("run", {})["seed"] = seed
+    if duration is not None:
+        overrides.setdefault("run", {})["duration"] = duration
+    names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
+    pm = PluginManager()
+    p = api.plan(names, config_file, overrides, pm)
+    parts = api.build(p, pm)
+    click.echo(
+        f"jacctl run: hand={p.names['hand']} task={p.names['task']} sensor={p.names['sensor']} "
+        f"estimator={p.names['estimator']} controller={p.names['controller']} seed={p.run.seed}",
+        err=True,
+    )
+    progress = None if quiet else _Progress(sys.stderr)
+    try:
+        result = api.execute(p, out, progress, parts=parts)
+    finally:
+        if progress:
+            progress.close()
+    s = result.summary
+    click.echo(f"\nstatus     {s['status']}" + (f"  ({s['reason']})" if s["reason"] else ""))
+    click.echo(f"tracking   {s['tracking_s']:.1f} s after {s['excitation_s']:.1f} s excitation, "
+               f"{s['steps']} steps, {s['wall_s']:.1f} s wall")
+    click.echo(f"metrics    against the {s['metrics_source']}:")
+    for name in NAMES:
+        v = s["metrics"][name]
+        click.echo(f"  {name:<12} {'-' if v is None else f'{v:8.4f}'}")
+    click.echo(f"run folder {result.path}")
+    if s["status"] != "completed":
+        sys.exit(1)
+
+
+@cli.command()
+@click.option("--kind", type=click.Choice(KINDS), help="only this kind")
+@click.option("-v", "--verbose", is_flag=True, help="also list each plugin's config fields")
+def plugins(kind, verbose):
+    """List every registered hand, sensor, estimator, controller and task."""
+    pm = PluginManager()
+    table = pm.all()
+    for k in [kind] if kind else KINDS:
+        for name, plugin in sorted(table[k].items()):
+            click.echo(f"{k:<10} {name:<14} {plugin.description}")
+            if verbose:
+                for field, default, text in describe(plugin.factory.Config):
+                    click.echo(f"{'':<26}{field} = {default!r}  {text}")
+    for name, why in sorted(pm.broken.items()):
+        click.echo(f"{'(broken)':<10} {name:<14} {why}")
+
+
+def main(argv=None) -> None:
+    """Console entry point: user errors become one line and exit code 2."""
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _term)
+    try:
+        cli.main(args=argv, prog_name="jacctl", standalone_mode=False)
+    except JacctlError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(1)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+
+
+if __name__ == "__main__":
+    main()

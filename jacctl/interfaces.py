@@ -1,0 +1,199 @@
+"""The five interfaces every plugin implements: Hand, Sensor, Estimator, Controller, Task.
+
+Conventions (see docs/architecture.md):
+
+* SI units everywhere: metres, radians, seconds. Vendor units live only inside drivers.
+* ``q`` is the vector of the N *controlled* joints, in the order of
+  :attr:`HandInfo.joints`. It is a position command space: the Jacobian the
+  estimator learns maps command increments to pen-tip motion.
+* ``x`` is the pen tip in the paper frame (x, y in the paper plane, z up), a 3-vector.
+  A task controls a subset of its axes (``HandInfo.task_axes``: "xy" or "xyz").
+* Time comes from measurement timestamps, never from scattered clock reads.
+
+Every plugin class has a nested frozen dataclass ``Config`` and is constructed
+as ``Plugin(config)``; what it needs from the rest of the system is handed to it
+in ``open``/``reset``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One pen-tip observation.
+
+    t: capture time of the observation (s), on the sensor's clock.
+    x: pen tip in the paper frame (m), shape (3,). Meaningless when ``valid`` is False.
+    valid: False when this update carries no usable position (marker lost, dropout).
+    truth: the true tip at capture time where the sensor knows it (simulation), else None.
+        Used only for metrics, never by estimation or control.
+    """
+
+    t: float
+    x: np.ndarray
+    valid: bool = True
+    truth: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class HandInfo:
+    """What the loop needs to know about a hand, fixed once it is open.
+
+    joints: names of the N controlled joints, in command order.
+    lower, upper: command range of each controlled joint (rad), shape (N,).
+    max_rate: per-joint command rate limit (rad/s), shape (N,).
+    q_grip: the grip pose q0 the run starts from and the posture term pulls to, (N,).
+    grip_poses: (K, N) grasp-preserving poses for the excitation sweep.
+    task_axes: "xy" or "xyz", which tip coordinates the task controls.
+    """
+
+    joints: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    max_rate: np.ndarray
+    q_grip: np.ndarray
+    grip_poses: np.ndarray
+    task_axes: str = "xyz"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @property
+    def axes(self) -> list[int]:
+        return ["xyz".index(a) for a in self.task_axes]
+
+
+class Hand(ABC):
+    """A robot hand holding a pen: reads its controlled joints and takes position commands."""
+
+    info: HandInfo
+
+    @abstractmethod
+    def open(self, rng: np.random.Generator) -> HandInfo:
+        """Connect (or build the simulation), establish the grip, and return the hand's info."""
+
+    @abstractmethod
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured positions and velocities of the controlled joints (rad, rad/s)."""
+
+    @abstractmethod
+    def command(self, q: np.ndarray) -> None:
+        """Send absolute position targets for the controlled joints (rad)."""
+
+    def hold(self) -> None:
+        """Hold still where the last command left the hand (keeps the grip force)."""
+
+    def close(self) -> None:
+        """Release resources; a hardware hand holds its position and disconnects."""
+
+    def true_tip(self) -> np.ndarray | None:
+        """The true pen tip (paper frame, m) where the hand knows it (simulation), else None."""
+        return None
+
+    def pen_held(self) -> bool:
+        """False once the hand knows the pen has been lost (simulation); True otherwise."""
+        return True
+
+
+class SimulatedHand(Hand):
+    """A hand whose time advances only when asked: sensors drive it forward."""
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """Simulation time (s)."""
+
+    @abstractmethod
+    def advance(self, t: float) -> None:
+        """Step the simulation until its time reaches ``t``."""
+
+
+class Sensor(ABC):
+    """Pen-tip measurements. ``read`` blocks until the next update: the sensor is the clock."""
+
+    @abstractmethod
+    def open(self, hand: Hand, rng: np.random.Generator) -> None:
+        """Start delivering; a sensor may need the hand (a simulated camera or ground truth)."""
+
+    @abstractmethod
+    def read(self) -> Measurement:
+        """The next measurement; ``valid=False`` when none arrived within one period."""
+
+    @property
+    @abstractmethod
+    def period(self) -> float:
+        """Nominal time between updates (s)."""
+
+    def close(self) -> None:
+        """Stop delivering."""
+
+
+class Estimator(ABC):
+    """Online estimate of the task Jacobian J (m x N), with ``xdot ~= J @ qdot``."""
+
+    @abstractmethod
+    def reset(self, m: int, n: int) -> None:
+        """Start from no knowledge (J = 0) for an m-dimensional task and N joints."""
+
+    @abstractmethod
+    def update(self, qdot: np.ndarray, xdot: np.ndarray, qdot_meas: np.ndarray) -> bool:
+        """Fold in one pair; return whether it was used.
+
+        qdot: previous commanded increment / dt (the regressor).
+        xdot: observed task velocity over the same interval.
+        qdot_meas: measured joint velocity, used only to gate the update.
+        """
+
+    @property
+    @abstractmethod
+    def J(self) -> np.ndarray:
+        """The current estimate, shape (m, N)."""
+
+
+class Controller(ABC):
+    """Turns the reference, the measured tip and the current J into the next joint command."""
+
+    @abstractmethod
+    def reset(self, info: HandInfo, q0: np.ndarray) -> None:
+        """Prepare for tracking from grip pose ``q0`` within the hand's limits."""
+
+    @abstractmethod
+    def step(
+        self,
+        J: np.ndarray,
+        x: np.ndarray,
+        x_ref: np.ndarray,
+        xdot_ref: np.ndarray,
+        q_cmd: np.ndarray,
+        q: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """The next absolute command (N,).
+
+        x, x_ref, xdot_ref: measured tip, reference and reference velocity on the task axes.
+        q_cmd: the last command sent; q: the measured joints; dt: time since the last step.
+        """
+
+
+class Task(ABC):
+    """A reference path for the pen tip, anchored where the tip is when tracking starts."""
+
+    @abstractmethod
+    def reset(self, x0: np.ndarray) -> None:
+        """Anchor the path at tip position ``x0`` (paper frame, 3-vector)."""
+
+    @abstractmethod
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Desired tip position and velocity (3-vectors) at ``t`` s into tracking."""
+
+    @property
+    @abstractmethod
+    def duration(self) -> float:
+        """Tracking time this task needs (s)."""

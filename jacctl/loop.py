@@ -1,0 +1,218 @@
+"""The perceive-estimate-act loop: one control step per sensor measurement.
+
+Each step (paper Fig. 2, Sec. III)::
+
+    m = sensor.read()                         # blocks; m.t is the time axis
+    q, qdot = hand.read()
+    xdot = (x - x_prev) / dt
+    estimator.update(dq_prev / dt, xdot, qdot)   # excitation and tracking phases
+    q_next = sweep(t) | controller.step(J, x, x*, xdot*, q_cmd, dt)
+    q_next = guard(q_next)                    # joint range and rate limit, always
+    hand.command(q_next)
+
+Phases, timed from measurement timestamps: ``settle`` (hold the grip) ->
+``excite`` (Catmull-Rom sweep through grip poses, then a settle at q0, with the
+estimator running) -> ``track`` (task reference, controller) -> done.
+
+A supervisor ends the run early and leaves the hand holding still when
+* the sensor is stale: no valid measurement for ``stale_periods`` periods -> "aborted";
+* the tracking error (as measured) stays above ``diverge_mm`` for ``diverge_s``,
+  or the hand reports the pen lost -> "diverged";
+* the user interrupts (Ctrl-C) -> "aborted".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import param
+from .excitation import CatmullRomSweep
+from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, Task
+
+PHASES = ("settle", "excite", "track")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Settings of the loop itself (``--set run.field=value``)."""
+
+    seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)", "[0, inf)")
+    settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, inf)")
+    sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, inf)")
+    excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
+    duration: float = param(0.0, "tracking time (s); 0 = the task's own duration", "[0, inf)")
+    diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
+    diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)", "(0, inf)")
+    stale_periods: int = param(5, "sensor periods without a valid update before abort", "[1, inf)")
+
+    @property
+    def excitation_s(self) -> float:
+        return self.sweep_s + self.excite_settle_s
+
+
+@dataclass
+class Step:
+    """One logged control step. Vectors are full 3-D tips and N-joint commands."""
+
+    t: float
+    phase: int
+    valid: bool
+    x_ref: np.ndarray
+    x: np.ndarray
+    x_true: np.ndarray
+    q: np.ndarray
+    q_cmd: np.ndarray
+    J: np.ndarray
+    updated: bool
+
+
+@dataclass
+class Outcome:
+    status: str = "completed"
+    reason: str = ""
+    steps: int = 0
+    tracking_s: float = 0.0
+    info: HandInfo | None = None
+    rows: list[Step] = field(default_factory=list)
+
+
+def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float) -> np.ndarray:
+    """Safety layer applied to every command: rate limit, then joint range."""
+    step = np.clip(q_next - q_cmd, -info.max_rate * dt, info.max_rate * dt)
+    return np.clip(q_cmd + step, info.lower, info.upper)
+
+
+class Loop:
+    """Runs one writing session on already-built parts. See the module docstring."""
+
+    def __init__(
+        self,
+        hand: Hand,
+        sensor: Sensor,
+        estimator: Estimator,
+        controller: Controller,
+        task: Task,
+        run: RunConfig = RunConfig(),
+        on_step: Callable[[Step], None] | None = None,
+        progress: Callable[[float, float, str, float], None] | None = None,
+    ):
+        self.hand, self.sensor, self.estimator = hand, sensor, estimator
+        self.controller, self.task, self.cfg = controller, task, run
+        self.on_step, self.progress = on_step, progress
+
+    @property
+    def total_s(self) -> float:
+        return self.cfg.settle_s + self.cfg.excitation_s + self.tracking_s
+
+    @property
+    def tracking_s(self) -> float:
+        return self.cfg.duration or self.task.duration
+
+    def run(self) -> Outcome:
+        cfg, hand, out = self.cfg, self.hand, Outcome()
+        seeds = np.random.SeedSequence(cfg.seed).spawn(2)
+        info = self.info = out.info = hand.open(np.random.default_rng(seeds[0]))
+        try:
+            self.sensor.open(hand, np.random.default_rng(seeds[1]))
+            self._run(info, out)
+        except KeyboardInterrupt:
+            out.status, out.reason = "aborted", "interrupted by the user"
+        except BaseException as exc:
+            out.status, out.reason = "aborted", f"error: {exc!r}"
+            raise
+        finally:
+            hand.hold()
+            self.sensor.close()
+            hand.close()
+        return out
+
+    def _run(self, info: HandInfo, out: Outcome) -> None:
+        cfg, hand, sensor, est = self.cfg, self.hand, self.sensor, self.estimator
+        axes = info.axes
+        est.reset(len(axes), info.n)
+        sweep = CatmullRomSweep(info.q_grip, info.grip_poses, cfg.sweep_s)
+        t_excite, t_track = cfg.settle_s, cfg.settle_s + cfg.excitation_s
+        q_cmd = info.q_grip.astype(float).copy()
+        hand.command(q_cmd)
+        dq_prev = np.zeros(info.n)
+        t0 = prev_t = prev_x = None
+        x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
+        tracking = False
+
+        while True:
+            m = sensor.read()
+            if m.valid and prev_t is not None and m.t <= prev_t:
+                m = type(m)(t=m.t, x=m.x, valid=False)
+            if not m.valid:
+                misses += 1
+                if misses >= cfg.stale_periods:
+                    out.status = "aborted"
+                    out.reason = (
+                        f"sensor stale: no valid measurement for {misses} periods "
+                        f"({misses * sensor.period:.2f} s); hand held still"
+                    )
+                    return
+                hand.hold()
+                continue
+            misses = 0
+            x = np.asarray(m.x, float)
+            if t0 is None:
+                t0 = prev_t = m.t
+                prev_x = x
+            tau, dt = m.t - t0, m.t - prev_t
+            q, qdot = hand.read()
+            updated = False
+            if dt > 0 and tau > t_excite:
+                xdot = (x - prev_x)[axes] / dt
+                updated = est.update(dq_prev / dt, xdot, qdot)
+
+            if tau < t_excite:
+                phase, q_next = 0, info.q_grip
+            elif tau < t_track:
+                phase, q_next = 1, sweep(tau - t_excite)
+            else:
+                phase = 2
+                if not tracking:
+                    tracking, t_start = True, m.t
+                    self.task.reset(x.copy())
+                    self.controller.reset(info, q_cmd.copy())
+                ts = out.tracking_s = m.t - t_start
+                if ts >= self.tracking_s:
+                    return
+                x_ref, xdot_ref = self.task.reference(ts)
+                q_next = self.controller.step(
+                    est.J, x[axes], x_ref[axes], xdot_ref[axes], q_cmd, q, dt
+                )
+            q_new = guard(np.asarray(q_next, float), q_cmd, info, dt) if dt > 0 else q_cmd
+            dq_prev, q_cmd = q_new - q_cmd, q_new
+            hand.command(q_cmd)
+
+            truth = m.truth if m.truth is not None else hand.true_tip()
+            step = Step(
+                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x,
+                x_true=np.full(3, np.nan) if truth is None else np.asarray(truth, float),
+                q=q, q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
+            )
+            out.rows.append(step)
+            out.steps += 1
+            if self.on_step:
+                self.on_step(step)
+            err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if phase == 2 else 0.0
+            if self.progress:
+                self.progress(tau, self.total_s, PHASES[phase], err_mm)
+            prev_t, prev_x = m.t, x
+
+            if not hand.pen_held():
+                out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"
+                return
+            bad_s = bad_s + dt if err_mm > cfg.diverge_mm else 0.0
+            if bad_s > cfg.diverge_s:
+                out.status = "diverged"
+                out.reason = (
+                    f"tracking error above {cfg.diverge_mm} mm for {cfg.diverge_s} s "
+                    f"at t={tau:.2f} s"
+                )
+                return

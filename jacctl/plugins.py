@@ -1,0 +1,124 @@
+"""The one place that decides which plugin serves a name.
+
+A package provides plugins by exposing a module under the ``jacctl`` entry-point
+group whose hook implementation returns :class:`Plugin` records::
+
+    # pyproject.toml
+    [project.entry-points.jacctl]
+    mytask = "my_package.mytask"
+
+    # my_package/mytask.py
+    from jacctl import Plugin, Task, hookimpl
+
+    @hookimpl
+    def jacctl_plugins():
+        return [Plugin("task", "spiral", SpiralTask)]
+
+jacctl's own estimators, controllers, sensors, tasks and hands are registered the
+same way (see ``pyproject.toml``); the core imports none of them.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass, field
+from typing import Any
+
+import pluggy
+
+from . import config as cfgmod
+from .errors import PluginError
+
+KINDS = ("hand", "sensor", "estimator", "controller", "task")
+GROUP = "jacctl"
+
+hookspec = pluggy.HookspecMarker(GROUP)
+hookimpl = pluggy.HookimplMarker(GROUP)
+
+
+@dataclass(frozen=True)
+class Plugin:
+    """A named implementation of one interface.
+
+    kind: one of ``KINDS``. name: what users type (``--hand shadow``).
+    factory: a class with a nested ``Config`` dataclass, called as ``factory(config)``.
+    summary: one line for ``jacctl plugins``; defaults to the class docstring's first line.
+    """
+
+    kind: str
+    name: str
+    factory: type
+    summary: str = ""
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"plugin {self.name!r}: kind must be one of {KINDS}")
+        if not hasattr(self.factory, "Config"):
+            raise ValueError(f"plugin {self.name!r}: {self.factory.__name__} has no Config")
+
+    @property
+    def description(self) -> str:
+        doc = (self.factory.__doc__ or "").strip().splitlines()
+        return self.summary or (doc[0] if doc else "")
+
+
+class _Specs:
+    @hookspec
+    def jacctl_plugins(self) -> list[Plugin]:
+        """Return the plugins this module provides."""
+
+
+class PluginManager:
+    """Discovers plugins through entry points and builds them by kind and name."""
+
+    def __init__(self, entry_points: bool = True):
+        self._pm = pluggy.PluginManager(GROUP)
+        self._pm.add_hookspecs(_Specs)
+        self.broken: dict[str, str] = {}  # entry-point name -> why it failed to load
+        if entry_points:
+            self._load_entry_points()
+
+    def _load_entry_points(self) -> None:
+        for ep in importlib.metadata.entry_points(group=GROUP):
+            try:
+                module = ep.load()
+            except ImportError as exc:  # a plugin whose optional dependency is missing
+                self.broken[ep.name] = f"{ep.value}: {exc}"
+                continue
+            if self._pm.is_registered(module):
+                continue
+            self._pm.register(module, name=f"{ep.dist.name if ep.dist else '?'}:{ep.name}")
+
+    def register(self, module: Any, name: str | None = None) -> None:
+        """Register an in-process plugin module or object (mainly for tests and notebooks)."""
+        self._pm.register(module, name=name)
+
+    def all(self) -> dict[str, dict[str, Plugin]]:
+        """Every plugin by kind and name. Two plugins claiming one name is an error."""
+        table: dict[str, dict[str, Plugin]] = {k: {} for k in KINDS}
+        for impl in self._pm.hook.jacctl_plugins.get_hookimpls():
+            for plugin in impl.function():
+                other = table[plugin.kind].get(plugin.name)
+                if other is not None and other.factory is not plugin.factory:
+                    raise PluginError(
+                        f"two {plugin.kind} plugins are named {plugin.name!r}: "
+                        f"{other.factory.__module__} and {plugin.factory.__module__}"
+                    )
+                table[plugin.kind][plugin.name] = plugin
+        return table
+
+    def get(self, kind: str, name: str) -> Plugin:
+        plugins = self.all()[kind]
+        if name not in plugins:
+            if name in self.broken:
+                raise PluginError(f"{kind} {name!r} could not be loaded: {self.broken[name]}")
+            known = ", ".join(sorted(plugins)) or "none installed"
+            raise PluginError(f"unknown {kind} {name!r}; known {kind}s: {known}")
+        return plugins[name]
+
+    def build(self, kind: str, name: str, values: dict[str, Any] | None = None) -> Any:
+        """Instantiate plugin ``name`` of ``kind`` with its Config built from ``values``."""
+        plugin = self.get(kind, name)
+        cfg = cfgmod.build(plugin.factory.Config, values or {}, kind)
+        return plugin.factory(cfg)

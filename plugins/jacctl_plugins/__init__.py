@@ -1,0 +1,1 @@
+"""jacctl's built-in estimators, controllers and sensors, registered through entry points."""

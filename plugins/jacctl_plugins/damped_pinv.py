@@ -1,0 +1,82 @@
+"""Controller ``damped-pinv``: the paper's control law (Sec. III-D, III-E).
+
+Path law on e = x* - x (PID plus feedforward, anti-windup clamp c)::
+
+    v = Kp e + Ki clip(∫ e dt, ±c) + Kd (e - e_prev) / dt + xdot*
+
+Damped right pseudo-inverse with a posture term through its approximate nullspace::
+
+    J+ = J^T (J J^T + eps I_m)^-1,    N = I_N - J+ J
+    dq = (J+ v + k_pb N (q0 - q)) dt
+
+then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
+dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper),
+integration into the absolute command, and the joint-range clip.
+
+``q`` in the posture term is the last *command* by default (everything lives in
+command space, and soft servos under grip load sit away from their targets);
+``posture = "measured"`` uses the measured joints as written in the paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jacctl import Controller, HandInfo, Plugin, hookimpl, param
+
+
+def damped_pinv(J: np.ndarray, eps: float) -> np.ndarray:
+    """J^T (J J^T + eps I)^-1, the Tikhonov-damped right pseudo-inverse."""
+    m = J.shape[0]
+    return np.linalg.solve(J @ J.T + eps * np.eye(m), J).T
+
+
+class DampedPinvController(Controller):
+    """PID+feedforward path law, damped J+ with nullspace posture, rate clip and low-pass."""
+
+    @dataclass(frozen=True)
+    class Config:
+        kp: float = param(10.0, "proportional gain Kp (1/s)", "[0, inf)")
+        ki: float = param(4.0, "integral gain Ki (1/s^2)", "[0, inf)")
+        kd: float = param(0.0, "derivative gain Kd (-)", "[0, inf)")
+        i_clip: float = param(0.02, "anti-windup clamp c on the error integral (m s)", "[0, inf)")
+        eps: float = param(0.004, "pseudo-inverse damping eps", "[0, inf)")
+        k_pb: float = param(0.5, "posture pullback gain k_pb (1/s)", "[0, inf)")
+        max_rate: float = param(0.5, "per-joint rate clip (rad/s)", "(0, inf)")
+        smoothing: float = param(0.2, "low-pass weight of the previous increment", "[0, 1)")
+        posture: str = param("command", "joint vector q in the posture term",
+                             choices=("command", "measured"))
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+
+    def reset(self, info: HandInfo, q0: np.ndarray) -> None:
+        self.info, self.q0 = info, np.asarray(q0, float).copy()
+        self.integral = np.zeros(len(info.axes))
+        self.e_prev: np.ndarray | None = None
+        self.dq_prev = np.zeros(info.n)
+
+    def step(self, J, x, x_ref, xdot_ref, q_cmd, q, dt):
+        c = self.config
+        e = x_ref - x
+        self.integral = np.clip(self.integral + e * dt, -c.i_clip, c.i_clip)
+        de = np.zeros_like(e) if self.e_prev is None else (e - self.e_prev) / dt
+        self.e_prev = e
+        v = c.kp * e + c.ki * self.integral + c.kd * de + xdot_ref
+
+        Jp = damped_pinv(J, c.eps)
+        d = self.q0 - (q_cmd if c.posture == "command" else q)
+        posture = d - Jp @ (J @ d)  # N d with N = I - J+ J, without forming N
+        dq = (Jp @ v + c.k_pb * posture) * dt
+        lim = c.max_rate * dt
+        dq = np.minimum(np.maximum(dq, -lim), lim)
+        dq = (1.0 - c.smoothing) * dq + c.smoothing * self.dq_prev
+        self.dq_prev = dq
+        return np.minimum(np.maximum(q_cmd + dq, self.info.lower), self.info.upper)
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("controller", "damped-pinv", DampedPinvController)]

@@ -1,0 +1,1 @@
+"""jacctl's built-in writing tasks, registered through entry points."""

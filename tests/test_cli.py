@@ -1,0 +1,90 @@
+"""The command line as a user types it: bad input is one line and a non-zero exit."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from jacctl import JacctlError
+from jacctl.cli import main
+
+
+def jacctl(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "jacctl.cli", *args], capture_output=True,
+                          text=True, timeout=300, **kw)
+
+
+def test_plugins_lists_every_kind():
+    r = jacctl("plugins")
+    assert r.returncode == 0
+    kinds = {line.split()[0]: line.split()[1] for line in r.stdout.splitlines()}
+    names = set(r.stdout.split())
+    assert {"hand", "sensor", "estimator", "controller", "task"} <= set(kinds)
+    assert {"shadow", "ground-truth", "rls", "kalman", "damped-pinv", "circle"} <= names
+
+
+def test_unknown_hand_is_one_line_naming_the_known_ones():
+    r = jacctl("run", "--hand", "nosuch")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown hand 'nosuch'" in lines[0] and "shadow" in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    "arg, expected",
+    [
+        ("estimator.forgetting=1.5", "estimator.forgetting=1.5 is out of range: allowed (0, 1]"),
+        ("estimator.nosuch=1", "unknown field estimator.nosuch"),
+        ("run.seed=-1", "run.seed=-1 is out of range"),
+        ("estimator=3", "expected kind.field=value"),
+    ],
+)
+def test_bad_set_fails_before_anything_moves(arg, expected, tmp_path):
+    r = jacctl("run", "--set", arg, "--out", str(tmp_path / "r"))
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"error: {expected}"] or expected in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()  # nothing ran
+
+
+def test_bad_config_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[estimator\nr = 1")
+    r = jacctl("run", "--config", str(bad))
+    assert r.returncode == 2 and "not valid TOML" in r.stderr
+    r = jacctl("run", "--config", str(tmp_path / "missing.toml"))
+    assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+def test_missing_shadow_extra_names_the_pip_command(monkeypatch, capsys, tmp_path):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "gymnasium_robotics" else real(name, *a))
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--quiet", "--out", str(tmp_path / "r")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: the shadow hand needs the gymnasium-robotics model files: "
+                   "pip install 'jacctl[shadow]'"]
+
+
+@pytest.mark.slow
+def test_third_party_task_package_runs_through_the_cli(tmp_path):
+    # tests/plugin_example is a separate distribution (jacctl-square) installed by pip
+    r = jacctl("run", "--task", "square", "--duration", "12", "--seed", "1", "--quiet",
+               "--out", str(tmp_path / "sq"))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "sq" / "summary.json").read_text())
+    assert s["task"] == "square" and s["status"] == "completed"
+    assert s["metrics"]["mean_xy_mm"] < 0.5
+    assert "mean_xy_mm" in r.stdout  # the metrics table
+
+
+def test_jacctl_error_is_the_user_error_family():
+    from jacctl import ConfigError, PluginError
+
+    assert issubclass(ConfigError, JacctlError) and issubclass(PluginError, JacctlError)

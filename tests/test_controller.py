@@ -1,0 +1,88 @@
+"""The damped pseudo-inverse, its nullspace projector, and the controller's limits."""
+
+import numpy as np
+import pytest
+
+from jacctl import HandInfo
+from jacctl_plugins.damped_pinv import DampedPinvController, damped_pinv
+
+
+def info(n=6, rate=0.5, lower=-1.0, upper=1.0):
+    return HandInfo(
+        joints=tuple(f"j{i}" for i in range(n)), lower=np.full(n, lower),
+        upper=np.full(n, upper), max_rate=np.full(n, rate), q_grip=np.zeros(n),
+        grip_poses=np.zeros((1, n)), task_axes="xy",
+    )
+
+
+@pytest.fixture
+def J():
+    return np.random.default_rng(3).normal(0, 0.05, (2, 6))
+
+
+def test_damped_pinv_matches_numpy(J):
+    eps = 0.004
+    ref = J.T @ np.linalg.inv(J @ J.T + eps * np.eye(2))
+    np.testing.assert_allclose(damped_pinv(J, eps), ref, rtol=1e-10)
+    np.testing.assert_allclose(damped_pinv(J, 0.0), np.linalg.pinv(J), rtol=1e-8)
+
+
+def test_nullspace_projection_is_orthogonal_to_the_task(J):
+    Jp = damped_pinv(J, 0.0)
+    N = np.eye(6) - Jp @ J
+    np.testing.assert_allclose(J @ N, 0.0, atol=1e-12)  # posture moves don't move the tip
+    np.testing.assert_allclose(N @ N, N, atol=1e-12)  # a projector
+    np.testing.assert_allclose(N, N.T, atol=1e-12)  # an orthogonal one
+    np.testing.assert_allclose(N @ Jp, 0.0, atol=1e-12)  # orthogonal to the task space
+    # with damping the projection is approximate: J N = eps (J J^T + eps I)^-1 J
+    eps = 0.004
+    Nd = np.eye(6) - damped_pinv(J, eps) @ J
+    expected = eps * np.linalg.inv(J @ J.T + eps * np.eye(2)) @ J
+    np.testing.assert_allclose(J @ Nd, expected, atol=1e-12)
+
+
+def make(**kw):
+    c = DampedPinvController(DampedPinvController.Config(**kw))
+    c.reset(info(), np.zeros(6))
+    return c
+
+
+def test_proportional_step_moves_the_tip_toward_the_reference(J):
+    c = make(kp=5.0, ki=0.0, kd=0.0, k_pb=0.0, eps=0.0, smoothing=0.0, max_rate=100.0)
+    x, x_ref = np.zeros(2), np.array([1e-4, -2e-4])
+    q = c.step(J, x, x_ref, np.zeros(2), np.zeros(6), np.zeros(6), 0.02)
+    np.testing.assert_allclose(J @ q, 5.0 * (x_ref - x) * 0.02, rtol=1e-9)
+
+
+def test_rate_clip_low_pass_and_joint_range(J):
+    dt = 0.02
+    c = make(kp=1e4, smoothing=0.2, max_rate=0.5, k_pb=0.0)
+    x_ref = np.array([0.01, 0.0])
+    q1 = c.step(J, np.zeros(2), x_ref, np.zeros(2), np.zeros(6), np.zeros(6), dt)
+    # every raw increment saturates at 0.5 rad/s * dt; the low-pass passes 80 % of it
+    assert np.all(np.abs(q1) <= 0.8 * 0.5 * dt + 1e-15)
+    assert np.isclose(np.abs(q1).max(), 0.8 * 0.5 * dt)
+    q2 = c.step(J, np.zeros(2), x_ref, np.zeros(2), q1, q1, dt)
+    dq2 = q2 - q1
+    raw = np.sign(dq2) * 0.5 * dt  # still saturated, same direction
+    np.testing.assert_allclose(dq2[np.abs(dq2) > 1e-6], (0.8 * raw + 0.2 * q1)[np.abs(dq2) > 1e-6])
+    # the joint range is never left
+    q = np.full(6, 0.999)
+    out = c.step(J, np.zeros(2), x_ref, np.zeros(2), q, q, dt)
+    assert np.all(out <= 1.0) and np.all(out >= -1.0)
+
+
+def test_integral_is_clamped(J):
+    c = make(kp=0.0, ki=1.0, i_clip=1e-3, k_pb=0.0)
+    for _ in range(1000):
+        c.step(J, np.zeros(2), np.array([0.01, -0.01]), np.zeros(2), np.zeros(6), np.zeros(6), 0.02)
+    np.testing.assert_allclose(c.integral, [1e-3, -1e-3])
+
+
+def test_posture_term_only_acts_in_the_nullspace(J):
+    c = make(kp=0.0, ki=0.0, k_pb=1.0, eps=0.0, smoothing=0.0, max_rate=100.0)
+    q_cmd = np.random.default_rng(1).normal(0, 0.1, 6)
+    q = c.step(J, np.zeros(2), np.zeros(2), np.zeros(2), q_cmd, q_cmd, 0.02)
+    dq = q - q_cmd
+    np.testing.assert_allclose(J @ dq, 0.0, atol=1e-12)  # no tip motion
+    assert dq @ (-q_cmd) > 0  # and it pulls toward q0 = 0

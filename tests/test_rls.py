@@ -1,0 +1,75 @@
+"""The paper's RLS estimator against hand-computed updates and a noisy linear plant."""
+
+import numpy as np
+import pytest
+
+from jacctl import ConfigError
+from jacctl_plugins.rls import RLSEstimator
+
+MOVING = np.array([1.0])  # a measured joint velocity well above the gate
+
+
+def make(**kw):
+    est = RLSEstimator(RLSEstimator.Config(**kw))
+    return est
+
+
+def test_one_update_by_hand_uses_one_scalar_denominator():
+    # p = 0.1 (lambda = 1), r = 0.5, qdot = (1, 1, 1), xdot = 1, J = 0:
+    # s = 0.1*1 + 0.1*1 + 0.1*1 + 0.5 = 0.8; J_i = 1 * 0.1 * 1 / 0.8 = 0.125
+    # p_i = 0.1 * (1 - 0.1 / 0.8) = 0.0875
+    est = make(r=0.5, p_init=0.1, p_floor=0.01, forgetting=1.0, gate=0.0)
+    est.reset(1, 3)
+    assert est.update(np.ones(3), np.array([1.0]), MOVING)
+    np.testing.assert_allclose(est.J, [[0.125, 0.125, 0.125]])
+    np.testing.assert_allclose(est.p, [0.0875] * 3)
+    # prediction 0.375 < 1: no overshoot. Dividing per joint would give 3 * 0.1/0.6 = 0.5
+    # here and, with a small r, approach 3x the target.
+    assert est.J @ np.ones(3) == pytest.approx(0.375)
+
+
+def test_per_joint_division_would_overshoot_but_scalar_does_not():
+    est = make(r=1e-4, p_init=0.1, p_floor=0.01, forgetting=1.0, gate=0.0)
+    est.reset(1, 3)
+    est.update(np.ones(3), np.array([1.0]), MOVING)
+    pred = float((est.J @ np.ones(3))[0])
+    assert 0.99 < pred <= 1.0  # s = 0.3 + 1e-4 -> pred = 0.3/0.3001
+    per_joint = 3 * 0.1 / (0.1 + 1e-4)
+    assert per_joint > 2.9  # what the public reference code's update predicts
+
+
+def test_second_update_with_forgetting_by_hand():
+    est = make(r=1.0, p_init=0.5, p_floor=0.01, forgetting=0.5, gate=0.0)
+    est.reset(1, 2)
+    est.p = np.array([0.1, 0.2])
+    est._J = np.array([[1.0, 0.0]])
+    # p/lambda = (0.2, 0.4); qdot = (1, 2): s = 0.2 + 1.6 + 1 = 2.8;
+    # innovation = 3 - (1*1 + 0*2) = 2; J += 2 * (0.2, 0.8) / 2.8
+    # p = (0.2 * (1 - 0.2/2.8), 0.4 * (1 - 1.6/2.8))
+    est.update(np.array([1.0, 2.0]), np.array([3.0]), MOVING)
+    np.testing.assert_allclose(est.J, [[1 + 0.4 / 2.8, 1.6 / 2.8]])
+    np.testing.assert_allclose(est.p, [0.2 * (1 - 0.2 / 2.8), 0.4 * (1 - 1.6 / 2.8)])
+
+
+def test_covariance_is_clipped_to_floor_and_init():
+    est = make(r=1e-6, p_init=0.1, p_floor=0.05, forgetting=0.9, gate=0.0)
+    est.reset(1, 2)
+    est.update(np.array([1.0, 0.0]), np.array([0.0]), MOVING)
+    # joint 0 collapses below the floor and is clipped; joint 1 is only inflated
+    # by 1/lambda, above p_init, and is clipped back to p_init
+    np.testing.assert_allclose(est.p, [0.05, 0.1])
+
+
+def test_gate_on_measured_velocity_skips_the_update():
+    est = make(gate=0.01)
+    est.reset(2, 3)
+    assert not est.update(np.ones(3), np.ones(2), np.array([0.005, -0.009, 0.0]))
+    np.testing.assert_array_equal(est.J, np.zeros((2, 3)))
+    np.testing.assert_array_equal(est.p, np.full(3, 0.1))
+    assert est.update(np.ones(3), np.ones(2), np.array([0.0, -0.02, 0.0]))
+    assert np.abs(est.J).sum() > 0
+
+
+def test_floor_above_init_is_refused():
+    with pytest.raises(ConfigError, match="p_floor"):
+        make(p_floor=0.2, p_init=0.1)

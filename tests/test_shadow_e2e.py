@@ -1,0 +1,54 @@
+"""End-to-end: the simulated Shadow Hand holds the pen and writes a circle, learned online."""
+
+import json
+
+import numpy as np
+import pytest
+
+import jacctl
+from jacctl.runlog import load_steps
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize("seed", [0, 3, 11])
+def test_default_circle_is_accurate(seed, tmp_path):
+    res = jacctl.run(hand="shadow", task="circle", seed=seed, out=tmp_path / "run")
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["tracking_s"] == pytest.approx(90.0, abs=0.05)
+    assert s["metrics_source"] == "true tip"
+    # the paper's Shadow figure is 0.17 mm RMSE in xyz
+    assert s["metrics"]["rmse_xyz_mm"] <= 0.17, s["metrics"]
+    assert s["metrics"]["mean_xy_mm"] <= 0.15, s["metrics"]
+    on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert on_disk["metrics"] == s["metrics"]
+
+
+def test_commands_stay_inside_joint_ranges_and_rate_limit(tmp_path):
+    res = jacctl.run(hand="shadow", seed=1, duration=20, out=tmp_path / "run",
+                     set={"controller": {"kp": 200.0, "max_rate": 5.0}})  # an aggressive controller
+    info = res.outcome.info
+    steps = load_steps(tmp_path / "run")
+    q_cmd = np.column_stack([steps[f"q_cmd_{j}"] for j in info.joints])
+    assert np.all(q_cmd >= info.lower - 1e-12) and np.all(q_cmd <= info.upper + 1e-12)
+    dt = np.diff(steps["t"])[:, None]
+    assert np.all(np.abs(np.diff(q_cmd, axis=0)) <= info.max_rate * dt + 1e-7)
+
+
+def test_kalman_estimator_also_writes(tmp_path):
+    res = jacctl.run(hand="shadow", estimator="kalman", seed=2, duration=45, out=tmp_path / "k")
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["metrics"]["rmse_xyz_mm"] <= 0.3, s["metrics"]
+
+
+def test_xy_task_controls_only_the_plane(tmp_path):
+    res = jacctl.run(hand="shadow", seed=4, duration=45, out=tmp_path / "xy",
+                     set={"hand": {"task": "xy"}})
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["task_axes"] == "xy"
+    assert s["metrics"]["mean_xy_mm"] <= 0.15, s["metrics"]
+    steps = load_steps(tmp_path / "xy")
+    assert not any(k.startswith("J_z_") for k in steps)  # J is 2 x N
