@@ -152,17 +152,22 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     finally:
         if log is not None:
             log.close()
-        summary = summarize(p, outcome, time.perf_counter() - wall0)
+        summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"])
         (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return Result(path, summary, outcome)
 
 
-def summarize(p: Plan, outcome: Outcome, wall_s: float) -> dict[str, Any]:
+def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None) -> dict[str, Any]:
     rows = [r for r in outcome.rows if r.phase == 2]
     x_ref = np.array([r.x_ref for r in rows]).reshape(-1, 3)
     x_true = np.array([r.x_true for r in rows]).reshape(-1, 3)
     x_meas = np.array([r.x for r in rows]).reshape(-1, 3)
     truth_known = len(rows) > 0 and np.isfinite(x_true).all()
+    x_best = x_true if truth_known else x_meas
+    extra = {}
+    if task is not None and rows:
+        t = np.array([r.t for r in rows])
+        extra = task.summary(t - t[0], x_ref, x_best)
     return {
         "status": outcome.status,
         "reason": outcome.reason,
@@ -174,8 +179,9 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float) -> dict[str, Any]:
         "wall_s": round(wall_s, 3),
         "steps": outcome.steps,
         "metrics_source": "true tip" if truth_known else "sensor",
-        "metrics": tracking_metrics(x_ref, x_true if truth_known else x_meas),
+        "metrics": tracking_metrics(x_ref, x_best),
         "sensor_metrics": tracking_metrics(x_ref, x_meas),
+        **extra,
         "jacctl_version": __version__,
     }
 

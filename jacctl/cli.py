@@ -117,6 +117,13 @@ def plugins(kind, verbose):
         click.echo(f"{'(broken)':<10} {name:<14} {why}")
 
 
+def _add_plugin_commands() -> None:
+    """Commands contributed by plugins through the ``jacctl_commands`` hook."""
+    for command in PluginManager().commands():
+        if command.name not in cli.commands:
+            cli.add_command(command)
+
+
 def main(argv=None) -> None:
     """Console entry point: user errors become one line and exit code 2."""
 
@@ -125,6 +132,7 @@ def main(argv=None) -> None:
 
     signal.signal(signal.SIGTERM, _term)
     try:
+        _add_plugin_commands()
         cli.main(args=argv, prog_name="jacctl", standalone_mode=False)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)

@@ -186,8 +186,13 @@ class Task(ABC):
     """A reference path for the pen tip, anchored where the tip is when tracking starts."""
 
     @abstractmethod
-    def reset(self, x0: np.ndarray) -> None:
-        """Anchor the path at tip position ``x0`` (paper frame, 3-vector)."""
+    def reset(self, x0: np.ndarray, reach: np.ndarray | None = None) -> None:
+        """Anchor the path at tip position ``x0`` (paper frame, 3-vector).
+
+        reach: (2, 3) lower and upper corners of the box the tip visited during the
+        excitation (the writable region the loop measured), or None if unknown. A
+        task that cannot fit raises :class:`jacctl.JacctlError`.
+        """
 
     @abstractmethod
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -197,3 +202,8 @@ class Task(ABC):
     @abstractmethod
     def duration(self) -> float:
         """Tracking time this task needs (s)."""
+
+    def summary(self, t: np.ndarray, x_ref: np.ndarray, x: np.ndarray) -> dict:
+        """Extra ``summary.json`` entries from the tracking phase (t since tracking start,
+        references and true tips, (T, 3), m), e.g. per-letter errors. Default: none."""
+        return {}

@@ -141,6 +141,7 @@ class Loop:
         t0 = prev_t = prev_x = None
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
         tracking = False
+        lo = hi = None  # box of tip positions seen during the excitation
 
         while True:
             m = sensor.read()
@@ -173,11 +174,13 @@ class Loop:
                 phase, q_next = 0, info.q_grip
             elif tau < t_track:
                 phase, q_next = 1, sweep(tau - t_excite)
+                lo = x.copy() if lo is None else np.minimum(lo, x)
+                hi = x.copy() if hi is None else np.maximum(hi, x)
             else:
                 phase = 2
                 if not tracking:
                     tracking, t_start = True, m.t
-                    self.task.reset(x.copy())
+                    self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
                 if ts >= self.tracking_s:

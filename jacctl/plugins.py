@@ -68,6 +68,10 @@ class _Specs:
     def jacctl_plugins(self) -> list[Plugin]:
         """Return the plugins this module provides."""
 
+    @hookspec
+    def jacctl_commands(self) -> list:
+        """Return click commands to add to the ``jacctl`` command line (e.g. ``calibrate``)."""
+
 
 class PluginManager:
     """Discovers plugins through entry points and builds them by kind and name."""
@@ -107,6 +111,10 @@ class PluginManager:
                     )
                 table[plugin.kind][plugin.name] = plugin
         return table
+
+    def commands(self) -> list:
+        """Every click command contributed by plugins, in registration order."""
+        return [c for cmds in self._pm.hook.jacctl_commands() for c in cmds]
 
     def get(self, kind: str, name: str) -> Plugin:
         plugins = self.all()[kind]

@@ -32,7 +32,7 @@ class CircleTask(Task):
         self.config = config
         self.center = np.zeros(3)
 
-    def reset(self, x0: np.ndarray) -> None:
+    def reset(self, x0: np.ndarray, reach=None) -> None:
         self.center = np.asarray(x0, float) - np.array([self.config.radius, 0.0, 0.0])
 
     def reference(self, t: float):

@@ -24,7 +24,7 @@ class SquareTask(Task):
     def __init__(self, config=Config()):
         self.config = config
 
-    def reset(self, x0):
+    def reset(self, x0, reach=None):
         self.x0 = np.asarray(x0, float).copy()
 
     def reference(self, t):
