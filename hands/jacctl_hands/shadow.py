@@ -53,17 +53,24 @@ class ShadowHand(MujocoHand):
 
     @staticmethod
     def recommended(config: "ShadowHand.Config") -> dict[str, dict]:
-        """Gains tuned on this hand in SI units (see docs/hands.md for how they were found)."""
+        """Gains tuned on this hand in SI units (docs/hands.md says how they were found).
+
+        The estimator's r is set for regressors of ~0.01-0.05 rad/s (command increments
+        of ~1e-3 rad at 50 Hz); the damping eps is relative to J J^T, whose singular
+        values here are ~(0.2, 0.15, 0.016) m/rad, so 1e-4 damps only the weakest one.
+        """
         return {
-            "estimator.rls": {"r": 0.01, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
-            "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 0.004, "k_pb": 0.5},
+            "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+            "estimator.kalman": {"r": 0.001},
+            "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
         }
 
     def _build(self):
         from . import shadow_scene
 
-        grasp = Grasp.load(self.config.grasp or DATA)
-        model = shadow_scene.build_model(self.assets, **grasp.scene)
+        path = self.config.grasp or DATA
+        grasp = Grasp.load(path)
+        model = shadow_scene.build_model(self.config.task, data_json=str(path))
         return model, grasp
 
 
