@@ -29,6 +29,7 @@ from . import config as cfgmod
 from .errors import ConfigError
 from .loop import Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
+from .plots import write_figures
 from .plugins import KINDS, PluginManager
 from .runlog import StepLog, make_run_dir, to_toml
 
@@ -86,7 +87,7 @@ def plan(
         for kind in layer:
             if kind not in (*KINDS, "run"):
                 raise ConfigError(f"unknown kind {kind!r} in --set; use run, {', '.join(KINDS)}")
-    chosen = dict(DEFAULTS)
+    chosen: dict[str, str] = {}
     for layer in layers:
         for kind in KINDS:
             if "name" in layer.get(kind, {}):
@@ -94,6 +95,16 @@ def plan(
     for kind, name in (names or {}).items():
         if name is not None:
             chosen[kind] = name
+    hand = pm.get("hand", chosen.get("hand", DEFAULTS["hand"])).factory
+    if "sensor" not in chosen:  # the hand's own default: a camera on hardware
+        chosen["sensor"] = getattr(hand, "default_sensor", DEFAULTS["sensor"])
+        if chosen["sensor"] not in pm.all()["sensor"]:
+            raise ConfigError(
+                f"hand {chosen.get('hand', DEFAULTS['hand'])!r} uses sensor "
+                f"{chosen['sensor']!r} by default, which is not installed; choose one with "
+                f"--sensor (known: {', '.join(sorted(pm.all()['sensor']))})"
+            )
+    chosen = {kind: chosen.get(kind, DEFAULTS[kind]) for kind in KINDS}
     factories = {kind: pm.get(kind, chosen[kind]).factory for kind in KINDS}
 
     def merged(kind: str, recommended: dict[str, Any]) -> dict[str, Any]:
@@ -128,8 +139,10 @@ def build(p: Plan, manager: PluginManager | None = None) -> dict[str, Any]:
 
 
 def execute(p: Plan, out: str | Path | None = None, progress=None,
-            manager: PluginManager | None = None, parts: dict[str, Any] | None = None) -> Result:
-    """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder."""
+            manager: PluginManager | None = None, parts: dict[str, Any] | None = None,
+            figures: bool = True) -> Result:
+    """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder
+    (config, step log, summary and, unless ``figures`` is False, the figures)."""
     parts = parts or build(p, manager)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     path = make_run_dir(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}")
@@ -154,6 +167,8 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
             log.close()
         summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"])
         (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if figures:
+            write_figures(path)
     return Result(path, summary, outcome)
 
 
@@ -199,6 +214,7 @@ def run(
     out: str | Path | None = None,
     progress=None,
     manager: PluginManager | None = None,
+    figures: bool = True,
 ) -> Result:
     """Run one session: ``jacctl.run(hand="shadow", task="circle", seed=1)``."""
     sets = {k: dict(v) for k, v in (set or {}).items()}
@@ -208,4 +224,4 @@ def run(
         sets.setdefault("run", {})["duration"] = duration
     names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
     pm = manager or PluginManager()
-    return execute(plan(names, config, sets, pm), out, progress, pm)
+    return execute(plan(names, config, sets, pm), out, progress, pm, figures=figures)

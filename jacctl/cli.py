@@ -12,6 +12,7 @@ import sys
 import click
 
 from . import __version__, api
+from .check import check
 from .config import describe, parse_set
 from .errors import JacctlError
 from .metrics import NAMES
@@ -63,11 +64,19 @@ def cli():
               help="TOML run file with [run], [hand], [estimator], ... tables")
 @click.option("--set", "sets", multiple=True, metavar="KIND.FIELD=VALUE",
               help="override one config field, e.g. --set estimator.r=0.01 (repeatable)")
+@click.option("--text", help="what to write (tasks with a text field: letters); = --set task.text=")
+@click.option("--file", "svg_file", type=click.Path(dir_okay=False),
+              help="drawing to trace (svg task); = --set task.file=")
+@click.option("--path-id", help="which SVG path to draw (svg task); = --set task.path_id=")
+@click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
 @click.option("--quiet", is_flag=True, help="no progress display")
 def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
-        quiet):
+        text, svg_file, path_id, no_figures, quiet):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
     overrides = parse_set(sets)
+    for field, value in (("text", text), ("file", svg_file), ("path_id", path_id)):
+        if value is not None:
+            overrides.setdefault("task", {})[field] = value
     if seed is not None:
         overrides.setdefault("run", {})["seed"] = seed
     if duration is not None:
@@ -83,7 +92,7 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     )
     progress = None if quiet else _Progress(sys.stderr)
     try:
-        result = api.execute(p, out, progress, parts=parts)
+        result = api.execute(p, out, progress, parts=parts, figures=not no_figures)
     finally:
         if progress:
             progress.close()
@@ -115,6 +124,9 @@ def plugins(kind, verbose):
                     click.echo(f"{'':<26}{field} = {default!r}  {text}")
     for name, why in sorted(pm.broken.items()):
         click.echo(f"{'(broken)':<10} {name:<14} {why}")
+
+
+cli.add_command(check)
 
 
 def _add_plugin_commands() -> None:

@@ -71,9 +71,13 @@ class HandInfo:
 
 
 class Hand(ABC):
-    """A robot hand holding a pen: reads its controlled joints and takes position commands."""
+    """A robot hand holding a pen: reads its controlled joints and takes position commands.
+
+    Class attribute ``default_sensor`` names the sensor a run uses when none is given.
+    """
 
     info: HandInfo
+    default_sensor: str = "ground-truth"
 
     @abstractmethod
     def open(self, rng: np.random.Generator) -> HandInfo:
@@ -117,6 +121,12 @@ class SimulatedHand(Hand):
 
 class Sensor(ABC):
     """Pen-tip measurements. ``read`` blocks until the next update: the sensor is the clock."""
+
+    def check(self, hand: Hand) -> None:
+        """Raise :class:`jacctl.JacctlError` if this sensor cannot serve ``hand``.
+
+        Called before the hand is opened, so nothing moves for an impossible pairing.
+        """
 
     @abstractmethod
     def open(self, hand: Hand, rng: np.random.Generator) -> None:

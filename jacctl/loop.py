@@ -114,6 +114,7 @@ class Loop:
     def run(self) -> Outcome:
         cfg, hand, out = self.cfg, self.hand, Outcome()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
+        self.sensor.check(hand)
         info = self.info = out.info = hand.open(np.random.default_rng(seeds[0]))
         try:
             self.sensor.open(hand, np.random.default_rng(seeds[1]))

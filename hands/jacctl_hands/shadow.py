@@ -61,7 +61,7 @@ class ShadowHand(MujocoHand):
         """
         return {
             "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
-            "estimator.kalman": {"r": 0.001},
+            "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
             "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
         }
 

@@ -32,11 +32,14 @@ class GroundTruthSensor(Sensor):
     def period(self) -> float:
         return 1.0 / self.config.rate
 
-    def open(self, hand, rng) -> None:
+    def check(self, hand) -> None:
         if not isinstance(hand, SimulatedHand):
             raise JacctlError(
                 "the ground-truth sensor needs a simulated hand; use a camera sensor on hardware"
             )
+
+    def open(self, hand, rng) -> None:
+        self.check(hand)
         self.hand, self.rng = hand, rng
         self.k = 0  # index of the next sample to deliver
         self.t0 = hand.time

@@ -1,0 +1,484 @@
+"""Hand ``orca``: the ORCA hand over serial, through the vendor SDK ``orca-core``.
+
+Install ``jacctl[orca]``. The driver talks to orca-core's joint interface
+(``set_joint_positions`` / ``get_joint_position``, degrees, orca-core joint names)
+and nothing else; inside jacctl everything is radians in :data:`WRITING_JOINTS`
+order.
+
+Joints (orca-core v2 names). Controlled, N = 10, in this command order::
+
+    thumb_cmc, thumb_abd, thumb_mcp, thumb_dip,
+    index_abd, index_mcp, index_pip,
+    middle_abd, middle_mcp, middle_pip
+
+Held at the grip pose (the other 7): wrist, ring_{abd,mcp,pip}, pinky_{abd,mcp,pip}.
+
+Commands are not written from the control loop. A background thread streams
+all 17 joints at ``stream_hz`` (>= 100 Hz), moving its command toward the latest
+target by at most ``max_rate / stream_hz`` per tick, so the 15-50 Hz loop's
+steps reach the servos smoothed and never faster than the rate limit. Each
+tick also reads the joints back (``read()`` returns the latest read).
+
+Safety: targets are clipped to the config's ROM (orca-core clamps again);
+:meth:`OrcaHand.hold` freezes the target at the current streamed command; if no
+command arrives for ``watchdog_s`` (a crashed or interrupted caller) the
+streamer holds by itself; :meth:`OrcaHand.close` holds, stops the stream and
+disconnects (orca-core's disconnect disables torque: the fingers relax).
+
+Files live in a user folder (``~/.jacctl/orca`` by default), never in
+site-packages: ``config.yaml`` (optional; else the bundled model is read, not
+written), ``calibration.yaml`` (written by orca-core's calibration), and
+``grips.json`` (the grip pose and excitation poses, see :func:`load_grips`).
+See docs/orca.md.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import importlib.util
+import io
+import json
+import logging
+import math
+import os
+import threading
+import time
+import weakref
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from jacctl import Hand, HandInfo, JacctlError, Plugin, hookimpl, param
+
+#: The controlled joints, in jacctl's command order (orca-core v2 names).
+WRITING_JOINTS = (
+    "thumb_cmc", "thumb_abd", "thumb_mcp", "thumb_dip",
+    "index_abd", "index_mcp", "index_pip",
+    "middle_abd", "middle_mcp", "middle_pip",
+)
+#: The joints that hold the grip pose and are never moved by the controller.
+HELD_JOINTS = (
+    "wrist",
+    "ring_abd", "ring_mcp", "ring_pip",
+    "pinky_abd", "pinky_mcp", "pinky_pip",
+)
+ALL_JOINTS = WRITING_JOINTS + HELD_JOINTS
+
+#: The default excitation: six grip poses q_grip + grip_amplitude * row (rows in
+#: WRITING_JOINTS order). Coordinated flex/extend and abduction patterns, rank 6.
+DEFAULT_EXCITATION = np.array([
+    # cmc abd  mcp  dip | abd  mcp  pip | abd  mcp  pip
+    [+1, +0, +1, +1,    +0, +1, +1,    +0, +1, +1],   # all flex
+    [-1, +0, +0, -1,    +0, -1, +0,    +0, +0, -1],   # partial extension
+    [+0, +1, +0, +0,    +1, +0, +0,    +1, +0, +0],   # abduct
+    [+0, -1, +1, +0,    -1, +1, +0,    -1, +0, +1],   # adduct, flex
+    [+1, -1, +0, +1,    +0, +0, -1,    +1, +1, +0],
+    [-1, +1, -1, +0,    +1, +0, +1,    +0, -1, +1],
+], float)
+
+MODELS = (
+    "orcahand-right", "orcahand-left", "orcahand-joint-right", "orcahand-joint-left",
+    "orcahand-touch-right", "orcahand-touch-left", "orcahand-full-right", "orcahand-full-left",
+)
+INSTALL_HINT = "pip install 'jacctl[orca]'"
+log = logging.getLogger("jacctl.orca")
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Keep orca-core's prints and warnings off the terminal: the driver reports problems
+    itself, in one line (they are kept at debug level on ``jacctl.orca``)."""
+    out, lib = io.StringIO(), logging.getLogger("orca_core")
+    level = lib.level
+    lib.setLevel(logging.ERROR)
+    try:
+        with contextlib.redirect_stdout(out):
+            yield
+    finally:
+        lib.setLevel(level)
+        if out.getvalue().strip():
+            log.debug("orca-core: %s", out.getvalue().strip())
+
+
+@dataclass(frozen=True)
+class Grips:
+    """Grip pose of all 17 joints (rad, by name); excitation poses (K, N), WRITING_JOINTS order."""
+
+    q_grip: dict[str, float]
+    poses: np.ndarray
+    source: str
+
+
+def load_grips(path: str | Path | None, neutral_deg: dict[str, float],
+               amplitude: float) -> Grips:
+    """The grip pose and the excitation poses, from ``path`` or from defaults.
+
+    File format (JSON)::
+
+        {"units": "deg",                       # or "rad" (the default)
+         "q_grip": {"thumb_cmc": 2.0, ...},    # any of the 17 joints; missing: neutral pose
+         "grip_poses": [{"thumb_mcp": 40, ...}, ...]}   # K >= 1 poses, dicts over the 10
+                                                # writing joints (missing: q_grip) or lists
+                                                # of 10 in WRITING_JOINTS order
+
+    Without a file: q_grip is the config's neutral pose and the six poses are
+    q_grip + ``amplitude`` * :data:`DEFAULT_EXCITATION`. These are not a pen grasp;
+    pose the hand around the pen and write your own file (docs/orca.md).
+    """
+    neutral = {j: math.radians(float(neutral_deg.get(j, 0.0))) for j in ALL_JOINTS}
+    if not path:
+        q = neutral
+        poses = np.array([q[j] for j in WRITING_JOINTS]) + amplitude * DEFAULT_EXCITATION
+        return Grips(q, poses, "defaults from the config's neutral pose (no grips file)")
+    try:
+        d = json.loads(Path(path).read_text())
+        units = d.get("units", "rad")
+        if units not in ("rad", "deg"):
+            raise ValueError(f"units must be 'rad' or 'deg', not {units!r}")
+        k = math.pi / 180 if units == "deg" else 1.0
+        q = dict(neutral)
+        for name, v in dict(d.get("q_grip", {})).items():
+            if name not in ALL_JOINTS:
+                raise ValueError(f"unknown joint {name!r} in q_grip")
+            q[name] = float(v) * k
+        rows = []
+        for pose in d["grip_poses"]:
+            if isinstance(pose, dict):
+                bad = set(pose) - set(WRITING_JOINTS)
+                if bad:
+                    raise ValueError(f"grip pose names non-writing joints {sorted(bad)}")
+                rows.append([float(pose[j]) * k if j in pose else q[j] for j in WRITING_JOINTS])
+            else:
+                if len(pose) != len(WRITING_JOINTS):
+                    raise ValueError(f"a grip pose list needs {len(WRITING_JOINTS)} values")
+                rows.append([float(v) * k for v in pose])
+        if not rows:
+            raise ValueError("grip_poses is empty")
+    except FileNotFoundError:
+        raise JacctlError(f"grips file {path} does not exist") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise JacctlError(f"grips file {path} is not an ORCA grips file: {_one_line(exc)}") \
+            from None
+    return Grips(q, np.array(rows, float), f"grips file {path}")
+
+
+class OrcaHand(Hand):
+    """ORCA hand over serial (orca-core), 10 joints, command streaming with a rate limit."""
+
+    default_sensor = "aruco"  # the desk webcam; a real hand has no ground truth
+
+    @dataclass(frozen=True)
+    class Config:
+        task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        port: str = param("", "motor bus serial port, e.g. /dev/ttyUSB0; empty = auto-detect")
+        folder: str = param("~/.jacctl/orca",
+                            "user folder of config.yaml, calibration.yaml and grips.json")
+        config: str = param("", "orca-core config.yaml; empty = <folder>/config.yaml if it "
+                                "exists, else the bundled model (read only)")
+        model: str = param("orcahand-right", "bundled orca-core v2 model used without a "
+                                             "config.yaml", choices=MODELS)
+        calibration: str = param("", "calibration.yaml; empty = <folder>/calibration.yaml")
+        grips: str = param("", "grip poses file (JSON); empty = <folder>/grips.json if it "
+                               "exists, else defaults from the neutral pose")
+        mock: bool = param(False, "use orca-core's in-memory Dynamixel mock instead of a hand")
+        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 5]")
+        approach_rate: float = param(0.3, "rate limit moving to the grip pose at open (rad/s)",
+                                     "(0, 2]")
+        stream_hz: float = param(100.0, "command streaming rate (Hz)", "[100, 1000]")
+        grip_amplitude: float = param(0.08, "size of the default excitation poses (rad)",
+                                      "(0, 0.3]")
+        watchdog_s: float = param(0.5, "hold when no command came for this long (s); 0 = off",
+                                  "[0, 10]")
+        connect_timeout: float = param(5.0, "give up connecting after this long (s)", "(0, 60]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+        if importlib.util.find_spec("orca_core") is None:
+            raise JacctlError(f"the orca hand needs the orca-core SDK: {INSTALL_HINT}")
+        self._orca = None
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._error: str | None = None
+        self.stream_stats: dict = {}
+
+    # ---------------------------------------------------------------- paths
+    def paths(self) -> tuple[str | None, str, str | None]:
+        """(config.yaml or None for the bundled model, calibration.yaml, grips file or None)."""
+        c = self.config
+        folder = Path(os.path.expanduser(c.folder))
+        cfg = os.path.expanduser(c.config) if c.config else None
+        if cfg is None and (folder / "config.yaml").exists():
+            cfg = str(folder / "config.yaml")
+        if cfg is not None and not Path(cfg).exists():
+            raise JacctlError(f"ORCA config file {cfg} does not exist")
+        cal = (os.path.expanduser(c.calibration) if c.calibration
+               else str(folder / "calibration.yaml"))
+        grips = os.path.expanduser(c.grips) if c.grips else None
+        if grips is None and (folder / "grips.json").exists():
+            grips = str(folder / "grips.json")
+        return cfg, cal, grips
+
+    # ----------------------------------------------------------------- open
+    def _load(self, cfg_path, cal_path):
+        try:
+            from orca_core import load_hand
+        except ImportError as exc:
+            raise JacctlError(f"orca-core could not be imported ({_one_line(exc)}): "
+                              f"{INSTALL_HINT}") from None
+        try:
+            with _quiet():
+                orca = load_hand(
+                    config_path=cfg_path, calibration_path=cal_path,
+                    model_name=None if cfg_path else self.config.model,
+                    mock=self.config.mock, engage_feedback=False, engage_sensors=False)
+        except (OSError, ValueError) as exc:
+            raise JacctlError(f"ORCA config {cfg_path or self.config.model}: "
+                              f"{_one_line(exc)}") from None
+        missing = [j for j in ALL_JOINTS if j not in orca.config.joint_ids]
+        if missing:
+            raise JacctlError(f"ORCA config {cfg_path or self.config.model} lacks joints "
+                              f"{missing}: jacctl needs an orca-core v2 model")
+        if self.config.port:
+            orca.config = replace(orca.config, port=self.config.port)
+        return orca
+
+    def _connect(self, orca) -> None:
+        """Connect without prompts; one line and a bounded wait if no hand answers."""
+        c = self.config
+        if not c.mock and c.port:
+            from orca_core.utils.utils import serial_port_exists
+            if not serial_port_exists(c.port):
+                raise JacctlError(f"no ORCA hand: serial port {c.port} does not exist "
+                                  "(check the USB cable, or set hand.mock=true)")
+        result: list = []
+
+        def target():
+            try:
+                with _quiet():
+                    result.append(orca.connect(interactive=False))
+            except Exception as exc:  # noqa: BLE001 - reported as one line below
+                result.append((False, f"{type(exc).__name__}: {exc}"))
+
+        t = threading.Thread(target=target, name="orca-connect", daemon=True)
+        t.start()
+        t.join(c.connect_timeout)
+        if t.is_alive():
+            raise JacctlError(f"no ORCA hand answered within {c.connect_timeout:g} s "
+                              f"(port {c.port or 'auto'}); set hand.port=... or hand.mock=true")
+        ok, msg = result[0]
+        if not ok:
+            msg = _one_line(msg).removeprefix("Connection failed on auto: ")
+            raise JacctlError(f"no ORCA hand found ({msg}); connect it, set hand.port=... if "
+                              "auto-detection fails, or use hand.mock=true")
+        absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
+        if absent:
+            with _quiet():
+                orca.disconnect()
+            raise JacctlError(f"the ORCA hand on {orca.config.port}: no motor answered for "
+                              f"{', '.join(absent)} (check power and the motor chain)")
+
+    def open(self, rng: np.random.Generator) -> HandInfo:
+        c = self.config
+        cfg_path, cal_path, grips_path = self.paths()
+        orca = self._load(cfg_path, cal_path)
+        self._connect(orca)
+        self._orca = orca
+        try:
+            if not orca.calibrated:
+                raise JacctlError(
+                    f"the ORCA hand is not calibrated ({cal_path} has no complete calibration); "
+                    "calibrate it with orca-core first (docs/orca.md)")
+            with _quiet():
+                orca.init_joints(move_to_neutral=False)
+            roms = orca.config.joint_roms_dict
+            self._lo_all = np.radians([float(roms[j][0]) for j in ALL_JOINTS])
+            self._hi_all = np.radians([float(roms[j][1]) for j in ALL_JOINTS])
+            n = len(WRITING_JOINTS)
+            lower, upper = self._lo_all[:n].copy(), self._hi_all[:n].copy()
+
+            grips = load_grips(grips_path, orca.config.neutral_position, c.grip_amplitude)
+            if grips_path is None:
+                log.warning("orca: no grips file; using %s", grips.source)
+            q_all = np.clip([grips.q_grip[j] for j in ALL_JOINTS], self._lo_all, self._hi_all)
+            if c.mock:
+                # Mock motors start at 0 rad (a ROM end) and have no dynamics: place the
+                # fingers in the grip, as a person places a real hand's fingers on the pen.
+                orca.set_joint_positions(dict(zip(ALL_JOINTS, np.degrees(q_all))))
+            q_now = self._read_all()
+            if q_now is None:
+                raise JacctlError("the ORCA hand returned no joint positions (uncalibrated "
+                                  "joints or no reply from the motors)")
+            self._cmd = np.clip(q_now, self._lo_all, self._hi_all)
+            self._target = q_all.copy()
+            self._rate = c.approach_rate
+            self._q, self._qdot, self._t_read = q_now[:n].copy(), np.zeros(n), time.perf_counter()
+            self._last_command = math.inf  # no watchdog while approaching the grip
+            self._start_stream()
+            # Approach the grip at the approach rate, then switch to the control rate.
+            dist = float(np.max(np.abs(self._target - self._cmd)))
+            deadline = time.perf_counter() + dist / c.approach_rate + 2.0 + 5.0 / c.stream_hz
+            while True:
+                self._raise_if_failed()
+                with self._lock:
+                    reached = np.array_equal(self._cmd, self._target)
+                if reached:
+                    break
+                if time.perf_counter() > deadline:
+                    raise JacctlError("the ORCA hand did not reach the grip pose in time")
+                time.sleep(0.01)
+            with self._lock:
+                self._rate = c.max_rate
+                self._last_command = time.perf_counter()
+        except BaseException:
+            self.close()
+            raise
+
+        self.info = HandInfo(
+            joints=WRITING_JOINTS, lower=lower, upper=upper,
+            max_rate=np.full(n, float(c.max_rate)),
+            q_grip=q_all[:n].copy(), grip_poses=np.clip(grips.poses, lower, upper),
+            task_axes=c.task,
+            extra={"grips": grips.source, "held_joints": HELD_JOINTS,
+                   "config": cfg_path or f"bundled {c.model}", "calibration": cal_path,
+                   "port": orca.config.port, "mock": c.mock},
+        )
+        return self.info
+
+    # ------------------------------------------------------------- streaming
+    def _read_all(self) -> np.ndarray | None:
+        """All 17 joints (rad, ALL_JOINTS order), or None if the read failed."""
+        d = self._orca.get_joint_position().as_dict()
+        if getattr(self._orca, "last_read_ok", True) is False:
+            return None
+        try:
+            return np.radians([float(d[j]) for j in ALL_JOINTS])
+        except (KeyError, TypeError):
+            return None
+
+    def _start_stream(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._stream, name="orca-stream", daemon=True)
+        self._thread.start()
+        _OPEN.add(self)
+
+    def _stream(self) -> None:
+        period = 1.0 / self.config.stream_hz
+        tau = 0.02  # velocity low-pass (s)
+        next_t = time.perf_counter()
+        t_start, ticks, late, worst, bad_reads = next_t, 0, 0, 0.0, 0
+        try:
+            while not self._stop.is_set():
+                with self._lock:
+                    wd = self.config.watchdog_s
+                    if wd and time.perf_counter() - self._last_command > wd:
+                        self._target = self._cmd.copy()  # the caller went quiet: hold
+                        self._last_command = math.inf
+                    step = self._rate * period
+                    self._cmd = self._cmd + np.clip(self._target - self._cmd, -step, step)
+                    cmd = self._cmd.copy()
+                t0 = time.perf_counter()
+                self._orca.set_joint_positions(dict(zip(ALL_JOINTS, np.degrees(cmd))))
+                q = self._read_all()
+                now = time.perf_counter()
+                worst = max(worst, now - t0)
+                if q is None:
+                    bad_reads += 1
+                    if bad_reads * period > 0.2:
+                        raise RuntimeError("no joint reading for 0.2 s")
+                else:
+                    bad_reads = 0
+                    n = len(WRITING_JOINTS)
+                    with self._lock:
+                        dt = now - self._t_read
+                        if dt > 0:
+                            a = dt / (tau + dt)
+                            v = (q[:n] - self._q) / dt
+                            self._qdot = (1 - a) * self._qdot + a * v
+                        self._q, self._t_read = q[:n], now
+                ticks += 1
+                next_t += period
+                delay = next_t - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    late += 1
+                    if delay < -period:  # fell behind: resynchronise rather than burst
+                        next_t = time.perf_counter()
+        except Exception as exc:  # noqa: BLE001 - surfaced to the caller by _raise_if_failed
+            self._error = _one_line(f"{type(exc).__name__}: {exc}")
+            log.error("orca: command stream stopped: %s", self._error)
+        finally:
+            elapsed = time.perf_counter() - t_start
+            self.stream_stats = {"ticks": ticks, "elapsed_s": elapsed,
+                                 "rate_hz": ticks / elapsed if elapsed > 0 else 0.0,
+                                 "late_ticks": late, "worst_tick_ms": 1e3 * worst}
+
+    def _raise_if_failed(self) -> None:
+        if self._error is not None:
+            raise JacctlError(f"the ORCA hand stopped responding: {self._error}")
+        if self._thread is None or not self._thread.is_alive():
+            raise JacctlError("the ORCA hand is not open")
+
+    # ------------------------------------------------------------- interface
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        self._raise_if_failed()
+        with self._lock:
+            return self._q.copy(), self._qdot.copy()
+
+    def command(self, q) -> None:
+        q = np.asarray(q, float)
+        if q.shape != (len(WRITING_JOINTS),) or not np.all(np.isfinite(q)):
+            raise ValueError(f"orca: a command needs {len(WRITING_JOINTS)} finite values, got {q}")
+        self._raise_if_failed()
+        n = len(WRITING_JOINTS)
+        with self._lock:
+            self._target[:n] = np.clip(q, self._lo_all[:n], self._hi_all[:n])
+            self._last_command = time.perf_counter()
+
+    def hold(self) -> None:
+        """Freeze the target at the command being streamed now (keeps the grip force)."""
+        if self._thread is None:
+            return
+        with self._lock:
+            self._target = self._cmd.copy()
+
+    def close(self) -> None:
+        """Hold, stream the held command briefly, stop the stream and disconnect."""
+        _OPEN.discard(self)
+        if self._thread is not None:
+            self.hold()
+            if self._thread.is_alive():
+                time.sleep(3.0 / self.config.stream_hz)
+            self._stop.set()
+            self._thread.join(2.0)
+            self._thread = None
+        orca, self._orca = self._orca, None
+        if orca is not None:
+            try:
+                with _quiet():
+                    ok, msg = orca.disconnect()
+                if not ok:
+                    log.warning("orca: %s", msg)
+            except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
+                log.warning("orca: disconnect failed: %s", _one_line(exc))
+
+
+_OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:  # an interpreter that exits with a hand open still holds and closes it
+    for hand in list(_OPEN):
+        hand.close()
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("hand", "orca", OrcaHand)]

@@ -1,0 +1,185 @@
+"""``jacctl check``: a bring-up check for a hand, through the Hand interface only.
+
+Opens the hand, reads every controlled joint, then moves each joint in turn by
+``--amplitude`` (toward the side of its range with more room) and back, reading
+it back each time. Moves are ramped at the hand's own rate limit
+(``HandInfo.max_rate``) with the loop's safety guard, and the command is re-sent
+every poll, as the control loop does. A joint passes when
+
+* it arrives: |measured - commanded| <= tolerance after the move out,
+* it returns: the same after the move back,
+* nothing else moved: every other joint stays within tolerance of where it was
+  (this catches a joint-name or joint-order mix-up at the driver edge).
+
+Exit status: 0 all joints pass, 1 a joint fails (or Ctrl-C: the hand is held,
+then closed), 2 a user error (one line: unknown hand, bad --set, no hand attached).
+
+On a simulated hand the check advances simulation time instead of sleeping.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import sys
+import time
+
+import click
+import numpy as np
+
+from . import config as cfgmod
+from .errors import JacctlError
+from .interfaces import Hand, SimulatedHand
+from .loop import guard
+from .plugins import PluginManager
+
+POLL_S = 0.01  # command / read interval while a joint moves (s)
+STABLE_READS = 3  # consecutive in-tolerance reads that count as arrived
+
+
+def _wait(hand: Hand, dt: float) -> None:
+    if isinstance(hand, SimulatedHand):
+        hand.advance(hand.time + dt)
+    else:
+        time.sleep(dt)
+
+
+def move(hand: Hand, info, q_cmd: np.ndarray, target: np.ndarray, tolerance: float,
+         settle_s: float, watch=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+    """Ramp the command from ``q_cmd`` to ``target`` at the hand's rate limit, then keep
+    commanding it until the ``watch`` joints read within ``tolerance`` for a few polls
+    or ``settle_s`` passes. Returns (last command, last reading)."""
+    while not np.array_equal(q_cmd, target):
+        q_cmd = guard(target, q_cmd, info, POLL_S)
+        if np.allclose(q_cmd, target, rtol=0, atol=1e-12):
+            q_cmd = target.copy()
+        hand.command(q_cmd)
+        _wait(hand, POLL_S)
+    stable, waited = 0, 0.0
+    while True:
+        hand.command(q_cmd)
+        q, _ = hand.read()
+        stable = stable + 1 if np.all(np.abs(q - q_cmd)[watch] <= tolerance) else 0
+        if stable >= STABLE_READS or waited >= settle_s:
+            return q_cmd, q
+        _wait(hand, POLL_S)
+        waited += POLL_S
+
+
+def _resolve(hand_name: str, mock: bool, sets: tuple[str, ...]):
+    values = cfgmod.parse_set(sets)
+    other = sorted(set(values) - {"hand"})
+    if other:
+        raise JacctlError(f"jacctl check takes only --set hand.<field>=...; got {other[0]}.*")
+    plugin = PluginManager().get("hand", hand_name)
+    hand_values = dict(values.get("hand", {}))
+    if mock:
+        if "mock" not in cfgmod.fields(plugin.factory.Config):
+            raise JacctlError(f"hand {hand_name!r} has no mock (its Config has no 'mock' field)")
+        hand_values["mock"] = True
+    cfg = cfgmod.build(plugin.factory.Config, hand_values, "hand")
+    return plugin, cfg
+
+
+def _fmt(v: float, signed: bool = False) -> str:
+    return f"{v:+10.4f}" if signed else f"{v:10.4f}"
+
+
+def run_check(hand: Hand, amplitude: float, tolerance: float, settle_s: float,
+              echo=click.echo) -> tuple[bool, list[dict]]:
+    """Run the check on an opened hand; return (all passed, one row per joint)."""
+    info = hand.info
+    q_start, _ = hand.read()
+    if q_start.shape != (info.n,) or not np.all(np.isfinite(q_start)):
+        raise JacctlError(f"the hand read {q_start!r} for {info.n} joints")
+    base = np.clip(np.asarray(info.q_grip, float), info.lower, info.upper)
+    q_cmd, q_base = move(hand, info, base.copy(), base, tolerance, settle_s)
+    rows = []
+    echo(f"{'joint':<14}{'start':>10}{'commanded':>10}{'measured':>10}{'error':>10}"
+         f"{'back':>10}{'crosstalk':>10}  pass      (rad)")
+    for j, name in enumerate(info.joints):
+        room_up, room_down = info.upper[j] - base[j], base[j] - info.lower[j]
+        sign = 1.0 if room_up >= room_down else -1.0
+        a = min(amplitude, 0.9 * max(room_up, room_down))
+        target = base.copy()
+        target[j] += sign * a
+        q_cmd, q_out = move(hand, info, q_cmd, target, tolerance, settle_s, [j])
+        q_cmd, q_back = move(hand, info, q_cmd, base, tolerance, settle_s, [j])
+        others = np.delete(np.arange(info.n), j)
+        cross = float(np.max(np.abs(q_out[others] - q_base[others]), initial=0.0))
+        err, back = float(q_out[j] - target[j]), float(q_back[j] - base[j])
+        ok = abs(err) <= tolerance and abs(back) <= tolerance and cross <= tolerance
+        rows.append(dict(joint=name, start=float(q_start[j]), commanded=float(target[j]),
+                         measured=float(q_out[j]), error=err, back=back, crosstalk=cross,
+                         passed=ok))
+        echo(f"{name:<14}{_fmt(q_start[j])}{_fmt(target[j])}{_fmt(q_out[j])}"
+             f"{_fmt(err, True)}{_fmt(back, True)}{_fmt(cross)}  {'ok' if ok else 'FAIL'}")
+    return all(r["passed"] for r in rows), rows
+
+
+@click.command()
+@click.option("--hand", "hand_name", required=True, help="hand plugin to check, e.g. orca")
+@click.option("--mock", is_flag=True,
+              help="set hand.mock=true (hands whose Config has a mock field)")
+@click.option("--amplitude", type=float, default=0.05, show_default=True,
+              help="how far each joint moves and back (rad)")
+@click.option("--tolerance", type=float, default=0.02, show_default=True,
+              help="largest arrival, return and crosstalk error that passes (rad)")
+@click.option("--settle", "settle_s", type=float, default=1.0, show_default=True,
+              help="longest wait for a joint to arrive after its command ramp (s)")
+@click.option("--set", "sets", multiple=True, metavar="hand.FIELD=VALUE",
+              help="override one hand config field, e.g. --set hand.port=/dev/ttyUSB0")
+def check(hand_name, mock, amplitude, tolerance, settle_s, sets):
+    """Bring-up check: read every joint, move each a little and back, print pass/fail."""
+    t0 = time.perf_counter()
+    try:
+        if not amplitude > 0:
+            raise JacctlError(f"--amplitude={amplitude} must be > 0")
+        if not 0 < tolerance < amplitude:
+            raise JacctlError(f"--tolerance={tolerance} must be > 0 and below --amplitude")
+        if not settle_s >= 0:
+            raise JacctlError(f"--settle={settle_s} must be >= 0")
+        plugin, cfg = _resolve(hand_name, mock, sets)
+        hand = plugin.factory(cfg)
+        info = hand.open(np.random.default_rng(0))
+    except JacctlError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except KeyboardInterrupt:  # the hand closes itself when interrupted while opening
+        click.echo("interrupted while opening the hand", err=True)
+        sys.exit(1)
+    fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+    click.echo(f"jacctl check: hand={hand_name}{' (mock)' if fields.get('mock') else ''} "
+               f"{info.n} joints, amplitude {amplitude:g} rad, tolerance {tolerance:g} rad, "
+               f"opened in {time.perf_counter() - t0:.2f} s")
+    code = 1
+    try:
+        passed, rows = run_check(hand, amplitude, tolerance, settle_s)
+        n_ok = sum(r["passed"] for r in rows)
+        word = "passed" if passed else "FAILED"
+        click.echo(f"check {word}: {n_ok}/{len(rows)} joints in "
+                   f"{time.perf_counter() - t0:.1f} s")
+        code = 0 if passed else 1
+    except KeyboardInterrupt:
+        click.echo("interrupted: hand held, then closed", err=True)
+    except JacctlError as exc:
+        click.echo(f"error: {exc}", err=True)
+        code = 2
+    finally:
+        hand.hold()
+        hand.close()
+    sys.exit(code)
+
+
+def main(argv=None) -> None:
+    """``python -m jacctl.check``: the command alone, SIGTERM handled like Ctrl-C."""
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _term)
+    check.main(args=argv, prog_name="jacctl check")
+
+
+if __name__ == "__main__":
+    main()

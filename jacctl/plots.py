@@ -1,0 +1,246 @@
+"""Figures for a run folder, in the style of the paper's figures.
+
+:func:`write_figures` reads ``steps.csv`` and ``summary.json`` and writes
+
+* ``path.png``: the target path (x*, grey) and the achieved tip path coloured by
+  time, in the paper plane (mm);
+* ``error.png``: the in-plane error over tracking time: its x and y components with
+  a +-RMS envelope (RMS of |e_xy| over a sliding window of ``window`` s, default a
+  tenth of the tracking time within [2, 30] s), and |e_xy| with the same RMS;
+* ``letters.png`` for a ``letters`` run: one panel per letter with its own mean and
+  p95 error.
+
+The achieved tip is the true tip where the log has it (simulation), else the
+measured one, as for the metrics. Only the tracking phase is drawn. A run that
+stopped early (during the excitation, or inside a letter) still gets its figures,
+drawn from what was logged. matplotlib renders off-screen (Agg), without pyplot,
+so it leaves the caller's matplotlib state alone.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+_COLS = ["t", "phase", "x_ref_x", "x_ref_y", "x_ref_z", "x_x", "x_y", "x_z",
+         "x_true_x", "x_true_y", "x_true_z"]
+
+
+def read_steps(path: str | Path) -> dict[str, np.ndarray]:
+    """The columns :func:`write_figures` needs, skipping a torn last line."""
+    path = Path(path)
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        lines = f.read().splitlines()
+    idx = [header.index(c) for c in _COLS if c in header]
+    names = [c for c in _COLS if c in header]
+    ncomma = len(header) - 1
+    good = [ln for ln in lines if ln.count(",") == ncomma]
+    if not good:
+        return {c: np.zeros(0) for c in names}
+    data = np.loadtxt(good, delimiter=",", usecols=idx, ndmin=2)
+    return {c: data[:, i] for i, c in enumerate(names)}
+
+
+def _tracking(steps: dict) -> dict:
+    n = len(steps.get("t", ()))
+    m = steps["phase"] == 2 if n else np.zeros(0, bool)
+    t = steps["t"][m]
+    ref = np.column_stack([steps[f"x_ref_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
+    xt = np.column_stack([steps[f"x_true_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
+    xm = np.column_stack([steps[f"x_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
+    truth = len(t) > 0 and np.isfinite(xt).all()
+    return {"t": t - t[0] if len(t) else t, "ref": ref, "x": xt if truth else xm,
+            "source": "true tip" if truth else "sensor"}
+
+
+def _figure(w: float, h: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _colored(ax, xy, t, cmap="viridis", lw=1.3, vmax=None):
+    from matplotlib.collections import LineCollection
+
+    if len(xy) < 2:
+        return None
+    seg = np.stack([xy[:-1], xy[1:]], axis=1)
+    lc = LineCollection(seg, cmap=cmap, linewidths=lw)
+    lc.set_array(t[:-1])
+    lc.set_clim(0.0, vmax if vmax else max(float(t[-1]), 1e-9))
+    ax.add_collection(lc)
+    return lc
+
+
+def _thin(n: int, most: int = 20000) -> np.ndarray:
+    return np.arange(0, n, max(1, n // most)) if n else np.zeros(0, int)
+
+
+def _sliding_rms(t: np.ndarray, e: np.ndarray, window: float) -> np.ndarray:
+    cs = np.concatenate([[0.0], np.cumsum(e * e)])
+    i0 = np.searchsorted(t, t - window / 2, side="left")
+    i1 = np.searchsorted(t, t + window / 2, side="right")
+    return np.sqrt((cs[i1] - cs[i0]) / np.maximum(i1 - i0, 1))
+
+
+def _drawing_mask(t: np.ndarray, summary: dict):
+    """True inside the letters' own strokes (``letters`` runs), else None."""
+    wins = [(e.get("t_start_s"), e.get("t_end_s")) for e in summary.get("letters") or []]
+    wins = [(a, b) for a, b in wins if a is not None and b is not None]
+    if not wins:
+        return None
+    m = np.zeros(len(t), bool)
+    for a, b in wins:
+        m |= (t >= a) & (t <= b)
+    return m
+
+
+def _title(summary: dict) -> str:
+    met = summary.get("metrics") or {}
+    parts = [summary.get("task", "run"), summary.get("status", "")]
+    if met.get("mean_xy_mm") is not None:
+        parts.append(f"mean {met['mean_xy_mm']:.2f} mm, p95 {met['p95_xy_mm']:.2f} mm")
+    return " | ".join(p for p in parts if p)
+
+
+def _empty(ax, text):
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
+def _path_figure(tr: dict, summary: dict, out: Path) -> Path:
+    fig = _figure(6.4, 5.4)
+    ax = fig.add_subplot(1, 1, 1)
+    t, ref, x = tr["t"], 1e3 * tr["ref"], 1e3 * tr["x"]
+    if len(t) >= 2:
+        k = _thin(len(t))
+        draw = _drawing_mask(t, summary)
+        if draw is None:
+            ax.plot(ref[:, 0], ref[:, 1], color="0.72", lw=2.4, label="target", zorder=1)
+        else:  # letters: strokes solid, pen travel between them dotted
+            ax.plot(*np.where(draw[:, None], ref[:, :2], np.nan).T, color="0.72", lw=2.4,
+                    label="target", zorder=1)
+            ax.plot(*np.where(draw[:, None], np.nan, ref[:, :2]).T, color="0.6", lw=0.8,
+                    ls=":", label="pen travel", zorder=1)
+        lw = 1.3 if draw is None else np.where(draw[k][:-1], 1.3, 0.5)  # thin on travel
+        lc = _colored(ax, x[k, :2], t[k], lw=lw)
+        ax.plot(*ref[0, :2], "o", color="0.4", ms=4, zorder=3)
+        cb = fig.colorbar(lc, ax=ax, shrink=0.85)
+        cb.set_label("time in tracking (s)")
+        ax.autoscale()
+        ax.legend(loc="upper right", fontsize=8, frameon=False)
+    else:
+        _empty(ax, "no tracking data (the run stopped before tracking)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(_title(summary) + f"\nachieved: {tr['source']}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
+def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> Path:
+    fig = _figure(8.0, 5.0)
+    ax1 = fig.add_subplot(2, 1, 1)
+    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
+    t = tr["t"]
+    if len(t) >= 2:
+        e = 1e3 * (tr["ref"] - tr["x"])[:, :2]
+        en = np.linalg.norm(e, axis=1)
+        w = window or float(np.clip(t[-1] / 10, 2.0, 30.0))
+        rms = _sliding_rms(t, en, w)
+        k = _thin(len(t))
+        ax1.fill_between(t[k], -rms[k], rms[k], color="tab:blue", alpha=0.18, lw=0,
+                         label=f"+-RMS ({w:.0f} s window)")
+        ax1.plot(t[k], e[k, 0], lw=0.7, color="tab:red", label="e_x")
+        ax1.plot(t[k], e[k, 1], lw=0.7, color="tab:green", label="e_y")
+        ax1.axhline(0, color="0.5", lw=0.5)
+        ax2.plot(t[k], en[k], lw=0.7, color="0.3", label="|e_xy|")
+        ax2.plot(t[k], rms[k], lw=1.4, color="tab:blue", label="sliding RMS")
+        ax2.axhline(float(en.mean()), color="tab:orange", lw=1, ls="--",
+                    label=f"mean {en.mean():.2f} mm")
+        for a in (ax1, ax2):
+            a.legend(loc="upper right", fontsize=7, frameon=False, ncol=3)
+        for i, let in enumerate(summary.get("letters") or []):
+            t0, t1 = let.get("t_start_s"), let.get("t_end_s")
+            if t0 is None or t0 > t[-1]:
+                continue
+            for a in (ax1, ax2):
+                if i % 2 == 0:
+                    a.axvspan(t0, min(t1, t[-1]), color="0.92", lw=0, zorder=0)
+            ax2.text((t0 + min(t1, t[-1])) / 2, 1.0, let["letter"], ha="center", va="bottom",
+                     fontsize=7, transform=ax2.get_xaxis_transform())
+        ax2.set_ylim(bottom=0)
+    else:
+        _empty(ax1, "no tracking data")
+    ax1.set_ylabel("error (mm)")
+    ax2.set_ylabel("|e_xy| (mm)")
+    ax2.set_xlabel("time in tracking (s)")
+    ax1.set_title(_title(summary), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
+def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
+    letters = summary["letters"]
+    n = len(letters)
+    cols = min(n, 7)
+    rows = -(-n // cols)
+    fig = _figure(1.55 * cols + 0.4, 1.75 * rows + 0.5)
+    t, ref, x = tr["t"], 1e3 * tr["ref"], 1e3 * tr["x"]
+    vmax = max(float(t[-1]), 1e-9) if len(t) else 1.0
+    for i, let in enumerate(letters):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        t0, t1 = let.get("t_start_s"), let.get("t_end_s")
+        m = (t >= t0) & (t <= t1) if t0 is not None and len(t) else np.zeros(len(t), bool)
+        bad = let.get("status") != "completed"
+        if m.sum() >= 2:
+            ax.plot(ref[m, 0], ref[m, 1], color="0.72", lw=2.2)
+            _colored(ax, x[m, :2], t[m], lw=1.1, vmax=vmax)
+            ax.autoscale()
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"{let['letter']}  {let['mean_xy_mm']:.2f}/{let['p95_xy_mm']:.2f}",
+                         fontsize=8, color="tab:red" if bad else "black")
+        else:
+            ax.set_title(let["letter"], fontsize=8, color="0.5")
+            _empty(ax, let.get("status", ""))
+        if bad and m.sum() >= 2:
+            ax.text(0.5, 0.02, let.get("status", ""), transform=ax.transAxes, ha="center",
+                    fontsize=6, color="tab:red")
+    fig.suptitle("per letter: mean / p95 in-plane error (mm); target grey, achieved by time",
+                 fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
+def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path]:
+    """Write ``path.png``, ``error.png`` (and ``letters.png``) into ``run_dir``.
+
+    Returns the files written; none when the folder has no ``steps.csv``.
+    """
+    run_dir = Path(run_dir)
+    steps_path = run_dir / "steps.csv"
+    if not steps_path.is_file():
+        return []
+    summary = {}
+    if (run_dir / "summary.json").is_file():
+        try:
+            summary = json.loads((run_dir / "summary.json").read_text())
+        except (OSError, ValueError):
+            summary = {}
+    tr = _tracking(read_steps(steps_path))
+    out = [_path_figure(tr, summary, run_dir / "path.png"),
+           _error_figure(tr, summary, run_dir / "error.png", window)]
+    if summary.get("letters"):
+        out.append(_letters_figure(tr, summary, run_dir / "letters.png"))
+    return out

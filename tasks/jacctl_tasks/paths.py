@@ -1,0 +1,485 @@
+"""Planar writing paths: strokes of lines, Beziers and arcs, traversed at constant speed.
+
+Every writing task (``letters``, ``flower``, ``heart``, ``star``, ``svg``) reduces to a
+:class:`Drawing`: groups of *strokes* (pen down), each a chain of segments in the
+paper plane, in metres. :class:`PathTask` turns it into a reference:
+
+* **Placement.** With no reach box (or ``place = "tip"``) the first stroke starts at
+  the tip ``x0``. With the excitation's reach box (``reset(x0, reach)``) each placement
+  unit is centred in the box's xy extent, shrunk by ``margin`` on every side. A
+  drawing that does not fit at its requested size raises :class:`jacctl.JacctlError`
+  (``fit = "refuse"``) or is scaled down uniformly until it fits (``fit = "shrink"``);
+  it is never scaled up. z stays at ``x0``'s z throughout.
+* **Pen travel.** The tip moves from ``x0`` to the first stroke and from the end of
+  each stroke to the start of the next as straight moves at the same speed (in the
+  plane: z is not lifted). The reference is therefore continuous everywhere.
+* **Timing.** The whole sequence (travel and strokes) is resampled by arc length and
+  traversed at the constant tangential speed ``speed``; ``xdot*`` is the tangent
+  velocity at the current target (the controller's feedforward). The speed ramps
+  from 0 to ``speed`` over the first ``ramp`` metres of the run and back to 0 over
+  the last ``ramp`` metres with a raised-cosine profile, and likewise around every
+  *corner* (a tangent turn sharper than ``corner`` degrees: the apex of an A, the
+  joint from a stroke into its travel move). So xdot* is continuous: it never jumps
+  by more than ``speed * 2 sin(corner / 2)``. Sections shorter than ``2 ramp`` get
+  a proportionally lower peak speed (same acceleration). Elsewhere ``|xdot*| ==
+  speed`` to the accuracy of the arc-length table (~1e-4 relative).
+
+Segments are sampled every ``STEP`` (5 um) of arc length into a table of points
+and unit tangents (analytic where known); x* is interpolated linearly in arc
+length, the tangent likewise and renormalised.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from jacctl import JacctlError, Task, param
+
+STEP = 5e-6  # arc-length sampling of the reference table (m)
+_EPS = 1e-9  # segments shorter than this (m) are dropped
+
+
+# ----------------------------------------------------------------------------- segments
+
+
+class Segment:
+    """A planar curve piece p(u), u in [0, 1]; ``point``/``deriv`` take arrays of u."""
+
+    def point(self, u: np.ndarray) -> np.ndarray:  # (n, 2)
+        raise NotImplementedError
+
+    def deriv(self, u: np.ndarray) -> np.ndarray:  # (n, 2), dp/du
+        # finite differences, one-sided at the ends (gives the limiting tangent at a cusp)
+        h = 1e-6
+        lo = np.clip(u - h, 0.0, 1.0)
+        hi = np.clip(u + h, 0.0, 1.0)
+        return (self.point(hi) - self.point(lo)) / (hi - lo)[:, None]
+
+    def transformed(self, scale: float, offset) -> Segment:
+        """The segment under p -> scale * p + offset."""
+        return Transformed(self, scale, np.asarray(offset, float))
+
+    def length(self, n: int = 1024) -> float:
+        p = self.point(np.linspace(0.0, 1.0, n + 1))
+        return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
+class Line(Segment):
+    def __init__(self, p0, p1):
+        self.p0, self.p1 = np.asarray(p0, float), np.asarray(p1, float)
+
+    def point(self, u):
+        u = np.asarray(u, float)[:, None]
+        return self.p0 + u * (self.p1 - self.p0)
+
+    def deriv(self, u):
+        return np.broadcast_to(self.p1 - self.p0, (len(np.atleast_1d(u)), 2)).copy()
+
+    def transformed(self, scale, offset):
+        return Line(scale * self.p0 + offset, scale * self.p1 + offset)
+
+
+class Cubic(Segment):
+    """Cubic Bezier with control points p0..p3 (2-vectors)."""
+
+    def __init__(self, p0, p1, p2, p3):
+        self.p = np.array([p0, p1, p2, p3], float)
+
+    def point(self, u):
+        u = np.asarray(u, float)[:, None]
+        v = 1.0 - u
+        p0, p1, p2, p3 = self.p
+        return v**3 * p0 + 3 * v * v * u * p1 + 3 * v * u * u * p2 + u**3 * p3
+
+    def deriv(self, u):
+        u = np.asarray(u, float)[:, None]
+        v = 1.0 - u
+        p0, p1, p2, p3 = self.p
+        d = 3 * v * v * (p1 - p0) + 6 * v * u * (p2 - p1) + 3 * u * u * (p3 - p2)
+        # at a degenerate end (control point on the end point) use the limiting direction
+        bad = np.linalg.norm(d, axis=1) < 1e-12 * max(1.0, float(np.abs(self.p).max()))
+        if bad.any():
+            d[bad] = Segment.deriv(self, np.clip(np.asarray(u)[bad, 0], 1e-4, 1 - 1e-4))
+        return d
+
+    def transformed(self, scale, offset):
+        return Cubic(*(scale * self.p + offset))
+
+
+class Arc(Segment):
+    """Elliptic arc c + a cos(th) + b sin(th), th from th0 to th1 (a, b: axis vectors)."""
+
+    def __init__(self, center, a, b, th0: float, th1: float):
+        self.c, self.a, self.b = (np.asarray(v, float) for v in (center, a, b))
+        self.th0, self.th1 = float(th0), float(th1)
+
+    @classmethod
+    def circle(cls, center, r: float, th0: float, th1: float) -> Arc:
+        return cls(center, (r, 0.0), (0.0, r), th0, th1)
+
+    def point(self, u):
+        th = self.th0 + np.asarray(u, float) * (self.th1 - self.th0)
+        return self.c + np.cos(th)[:, None] * self.a + np.sin(th)[:, None] * self.b
+
+    def deriv(self, u):
+        th = self.th0 + np.asarray(u, float) * (self.th1 - self.th0)
+        d = -np.sin(th)[:, None] * self.a + np.cos(th)[:, None] * self.b
+        return (self.th1 - self.th0) * d
+
+    def transformed(self, scale, offset):
+        return Arc(scale * self.c + offset, scale * self.a, scale * self.b, self.th0, self.th1)
+
+
+class Curve(Segment):
+    """Any smooth parametric curve ``f(u) -> (n, 2)``; tangent by finite differences."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def point(self, u):
+        return np.asarray(self.f(np.asarray(u, float)), float).reshape(-1, 2)
+
+
+class Transformed(Segment):
+    def __init__(self, seg: Segment, scale: float, offset: np.ndarray):
+        self.seg, self.scale, self.offset = seg, float(scale), offset
+
+    def point(self, u):
+        return self.scale * self.seg.point(u) + self.offset
+
+    def deriv(self, u):
+        return self.scale * self.seg.deriv(u)
+
+
+# ----------------------------------------------------------------------------- drawings
+
+
+@dataclass
+class Stroke:
+    """One pen-down chain of segments; ``label`` names what it belongs to (a letter)."""
+
+    segments: list[Segment]
+    label: str | None = None
+
+    def start(self) -> np.ndarray:
+        return self.segments[0].point(np.array([0.0]))[0]
+
+    def end(self) -> np.ndarray:
+        return self.segments[-1].point(np.array([1.0]))[0]
+
+    def transformed(self, scale: float, offset) -> Stroke:
+        return Stroke([s.transformed(scale, offset) for s in self.segments], self.label)
+
+    def sample(self, n: int = 64) -> np.ndarray:
+        u = np.linspace(0.0, 1.0, n + 1)
+        return np.vstack([s.point(u) for s in self.segments])
+
+
+@dataclass
+class Drawing:
+    """Strokes in the plane (m), in drawing order, grouped into placement units.
+
+    ``groups[i]`` is a list of strokes placed together. With ``together`` all groups
+    share one placement (a word on a line); otherwise each group is centred on its
+    own (letters written one at a time in the same spot, as the paper's arm moved the
+    hand between letters), all at one common scale.
+    """
+
+    groups: list[list[Stroke]]
+    together: bool = True
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def strokes(self) -> list[Stroke]:
+        return [s for g in self.groups for s in g]
+
+
+def bbox(strokes: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.vstack([s.sample(1024) for s in strokes])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def normalise(strokes: list[Stroke], size: float) -> list[Stroke]:
+    """Strokes scaled so that their larger bbox side is ``size`` and centred at 0."""
+    lo, hi = bbox(strokes)
+    ext = float((hi - lo).max())
+    if not ext > 0:
+        raise JacctlError("the path has no extent (all its points coincide)")
+    k = size / ext
+    return [s.transformed(k, -k * (lo + hi) / 2) for s in strokes]
+
+
+# ----------------------------------------------------------------------------- placement
+
+
+def place(drawing: Drawing, x0, reach=None, *, fit: str = "shrink", margin: float = 0.0,
+          where: str = "center", what: str = "path") -> tuple[list[Stroke], dict]:
+    """Position ``drawing`` in the paper plane; return the placed strokes and a record.
+
+    See the module docstring. ``what`` names the drawing in the refusal message.
+    """
+    x0 = np.asarray(x0, float)
+    groups = [g for g in drawing.groups if g]
+    if not groups:
+        raise JacctlError(f"{what}: nothing to draw")
+    units = [[s for g in groups for s in g]] if drawing.together else groups
+    boxes = [bbox(u) for u in units]
+    size = np.max([hi - lo for lo, hi in boxes], axis=0)  # the largest unit's extent
+    reach = None if reach is None else np.asarray(reach, float)
+    if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
+        reach = None
+    if where == "tip" or reach is None:
+        off = x0[:2] - units[0][0].start()
+        placed = [s.transformed(1.0, off) for g in groups for s in g]
+        return placed, {"scale": 1.0, "placed": "at the tip", "size_mm": _mm(size)}
+
+    lo_r, hi_r = reach[0, :2], reach[1, :2]
+    room = (hi_r - lo_r) * (1.0 - 2.0 * margin)
+    centre = (lo_r + hi_r) / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.where(size > 0, room / size, np.inf)
+    k = float(min(1.0, need.min()))
+    if k < 1.0 - 1e-9 and (fit == "refuse" or k <= 0):
+        unit = "each letter" if not drawing.together and len(units) > 1 else what
+        usable = f", usable {_dims(room)} with margin {margin:g}" if margin else ""
+        raise JacctlError(
+            f"{what}: {unit} ({_dims(size)}) does not fit the writable region measured "
+            f"during the excitation ({_dims(hi_r - lo_r)}{usable}); make it smaller or "
+            "set task.fit=shrink"
+        )
+    placed = []
+    for u, (lo, hi) in zip(units, boxes):
+        mid = (lo + hi) / 2
+        placed += [s.transformed(k, centre - k * mid) for s in u]
+    rec = {"scale": round(k, 6), "placed": "centred in the reach box",
+           "size_mm": _mm(size * k), "reach_mm": _mm(hi_r - lo_r)}
+    return placed, rec
+
+
+def _mm(v) -> list[float]:
+    return [round(1e3 * float(a), 3) for a in v]
+
+
+def _dims(v) -> str:
+    return f"{1e3 * v[0]:.1f} x {1e3 * v[1]:.1f} mm"
+
+
+# ----------------------------------------------------------------------------- timing
+
+
+@dataclass
+class Piece:
+    """A stretch of the timeline: a stroke (``draw``) or a pen-travel move."""
+
+    draw: bool
+    label: str | None
+    s0: float
+    s1: float
+    t0: float = 0.0
+    t1: float = 0.0
+
+
+class Trajectory:
+    """Strokes joined by travel moves, timed at constant speed with ramps at corners.
+
+    ``reference(t)`` gives (x*, xdot*) as 3-vectors; ``sample(t)`` the same for an
+    array of times; ``pieces`` lists every stroke and travel move with its times.
+    """
+
+    def __init__(self, strokes: list[Stroke], start_xy, z: float, speed: float,
+                 ramp: float = 3e-4, corner: float = 15.0):
+        if speed <= 0:
+            raise ValueError("speed must be positive")
+        self.speed, self.z, self.ramp = float(speed), float(z), max(0.0, float(ramp))
+        pos = np.asarray(start_xy, float)
+        chain: list[tuple[Segment, bool, str | None]] = []
+        for st in strokes:
+            if np.linalg.norm(st.start() - pos) > _EPS:
+                chain.append((Line(pos, st.start()), False, None))
+            chain += [(seg, True, st.label) for seg in st.segments]
+            pos = st.end()
+        P, T, S, joints, kinds = [], [], [], [], []
+        s_tot, last_t = 0.0, None
+        for seg, draw, label in chain:
+            L = seg.length()
+            if L < _EPS:
+                continue
+            n = max(8, math.ceil(L / STEP))
+            u = np.linspace(0.0, 1.0, n + 1)
+            p, d = seg.point(u), seg.deriv(u)
+            tan = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+            ds = np.linalg.norm(np.diff(p, axis=0), axis=1)
+            s = s_tot + np.concatenate([[0.0], np.cumsum(ds)])
+            if P:  # a joint: both tangents are kept, the new one 1e-12 m further on
+                ang = math.degrees(math.acos(float(np.clip(last_t @ tan[0], -1.0, 1.0))))
+                joints.append((s_tot, ang))
+                s[0] += 1e-12
+            P.append(p)
+            T.append(tan)
+            S.append(s)
+            kinds.append((draw, label, s_tot, s[-1]))
+            s_tot, last_t = float(s[-1]), tan[-1]
+        if not P:
+            # nothing to move: hold still at the start
+            P, T, S = [pos[None]], [np.array([[1.0, 0.0]])], [np.array([0.0])]
+        self.P, self.T, self.S = np.vstack(P), np.vstack(T), np.concatenate(S)
+        self.length = float(self.S[-1])
+        # sections between stops (the ends and every corner)
+        stops = [0.0] + [s for s, a in joints if a > corner] + [self.length]
+        self._sections = []
+        t = 0.0
+        for a, b in itertools.pairwise(stops):
+            L = b - a
+            if L <= 0:
+                continue
+            d = min(self.ramp, L / 2)
+            v = self.speed if L >= 2 * self.ramp else self.speed * math.sqrt(L / (2 * self.ramp))
+            tr = 2 * d / v
+            dur = 2 * tr + (L - 2 * d) / v
+            self._sections.append((t, a, L, d, v, tr, dur))
+            t += dur
+        self.duration = t
+        self._sec = np.array(self._sections, float).reshape(-1, 7)
+        self._t0 = self._sec[:, 0] if len(self._sec) else np.zeros(1)
+        # pieces with their times (merge consecutive segments of one stroke / one travel)
+        self.pieces: list[Piece] = []
+        for draw, label, a, b in kinds:
+            if self.pieces and self.pieces[-1].draw == draw and self.pieces[-1].label == label \
+                    and abs(self.pieces[-1].s1 - a) < 1e-12 and draw:
+                self.pieces[-1].s1 = b
+            else:
+                self.pieces.append(Piece(draw, label, a, b))
+        for pc in self.pieces:
+            pc.t0, pc.t1 = self.time_at(pc.s0), self.time_at(pc.s1)
+
+    @property
+    def cruise(self) -> list[tuple[float, float]]:
+        """(start, end) times of the constant-speed stretches (between the ramps)."""
+        return [(t0 + tr, t0 + dur - tr) for t0, a, L, d, v, tr, dur in self._sections
+                if v == self.speed and dur - 2 * tr > 0]
+
+    # arc length as a function of time -----------------------------------------------
+    def _s_of_t(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.clip(np.asarray(t, float), 0.0, self.duration)
+        if not self._sections:
+            return np.zeros_like(t), np.zeros_like(t)
+        i = np.clip(np.searchsorted(self._t0, t, side="right") - 1, 0, len(self._sections) - 1)
+        t0, a, L, d, v, tr, dur = self._sec[i].T
+        tau = np.clip(t - t0, 0.0, dur)
+        s = np.empty_like(tau)
+        sp = np.empty_like(tau)
+        up = tau < tr
+        down = tau > dur - tr
+        mid = ~(up | down)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.pi / tr
+            r = tau[up]
+            s[up] = v[up] * (r / 2 - np.sin(w[up] * r) / (2 * w[up]))
+            sp[up] = v[up] * (1 - np.cos(w[up] * r)) / 2
+            r = dur[down] - tau[down]
+            s[down] = L[down] - v[down] * (r / 2 - np.sin(w[down] * r) / (2 * w[down]))
+            sp[down] = v[down] * (1 - np.cos(w[down] * r)) / 2
+        s[mid] = d[mid] + v[mid] * (tau[mid] - tr[mid])
+        sp[mid] = v[mid]
+        return a + s, sp
+
+    def time_at(self, s: float) -> float:
+        """The time at which the reference reaches arc length ``s`` (bisection)."""
+        lo, hi = 0.0, self.duration
+        for _ in range(60):
+            m = (lo + hi) / 2
+            if self._s_of_t(np.array([m]))[0][0] < s:
+                lo = m
+            else:
+                hi = m
+        return hi
+
+    def sample(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """x*, xdot* for an array of times, shape (n, 3) each."""
+        t = np.atleast_1d(np.asarray(t, float))
+        s, sp = self._s_of_t(t)
+        S = self.S
+        if len(S) == 1:
+            xy, tan = np.repeat(self.P, len(t), axis=0), np.repeat(self.T, len(t), axis=0)
+        else:
+            k = np.clip(np.searchsorted(S, s, side="right"), 1, len(S) - 1)
+            f = ((s - S[k - 1]) / (S[k] - S[k - 1]))[:, None]
+            xy = self.P[k - 1] + f * (self.P[k] - self.P[k - 1])
+            tan = self.T[k - 1] + f * (self.T[k] - self.T[k - 1])
+            tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
+        x = np.column_stack([xy, np.full(len(t), self.z)])
+        xd = np.column_stack([tan * sp[:, None], np.zeros(len(t))])
+        return x, xd
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        x, xd = self.sample(np.array([t]))
+        return x[0], xd[0]
+
+    def drawing_mask(self, t) -> np.ndarray:
+        """True where time ``t`` lies inside a stroke (pen down), False on travel."""
+        t = np.asarray(t, float)
+        m = np.zeros(t.shape, bool)
+        for pc in self.pieces:
+            if pc.draw:
+                m |= (t >= pc.t0) & (t <= pc.t1)
+        return m
+
+
+# ----------------------------------------------------------------------------- the task
+
+
+@dataclass(frozen=True)
+class PathConfig:
+    """Options every path task shares (subclass configs inherit these fields)."""
+
+    speed: float = param(0.001, "tangential speed (m/s)", "(0, 0.1]")
+    ramp: float = param(3e-4, "distance to ramp speed up/down at the ends and corners (m)",
+                        "[0, 0.01]")
+    corner: float = param(15.0, "tangent turn (deg) above which the pen slows to a stop",
+                          "[0, 180]")
+    place: str = param("center", "where to write: centred in the reach box measured during "
+                       "the excitation, or starting at the tip", choices=("center", "tip"))
+    fit: str = param("shrink", "if the path does not fit the reach box: shrink it "
+                     "uniformly, or refuse (error)", choices=("shrink", "refuse"))
+    margin: float = param(0.0, "margin kept inside the reach box per side, as a fraction of "
+                          "its size (negative: the path may exceed the box)", "[-1, 0.45]")
+
+
+class PathTask(Task):
+    """Base class: subclasses build a :class:`Drawing` in ``drawing()``."""
+
+    Config = PathConfig
+    what = "path"
+
+    def __init__(self, config=None):
+        self.config = config if config is not None else type(self).Config()
+        self._drawing = self.drawing()
+        # a first timeline (placed at the origin) so that ``duration`` is known before reset
+        self.trajectory = self._timeline(np.zeros(3), None)
+
+    def drawing(self) -> Drawing:
+        raise NotImplementedError
+
+    def _timeline(self, x0, reach) -> Trajectory:
+        c = self.config
+        strokes, self.placement = place(self._drawing, x0, reach, fit=c.fit, margin=c.margin,
+                                        where=c.place, what=self.what)
+        return Trajectory(strokes, np.asarray(x0, float)[:2], float(np.asarray(x0)[2]),
+                          c.speed, c.ramp, c.corner)
+
+    def reset(self, x0, reach=None) -> None:
+        self.trajectory = self._timeline(np.asarray(x0, float), reach)
+
+    def reference(self, t: float):
+        return self.trajectory.reference(t)
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.duration
+
+    def summary(self, t, x_ref, x) -> dict:
+        return {"placement": self.placement}
