@@ -165,14 +165,15 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     finally:
         if log is not None:
             log.close()
-        summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"])
+        summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"],
+                            parts["hand"])
         (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if figures:
             write_figures(path)
     return Result(path, summary, outcome)
 
 
-def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None) -> dict[str, Any]:
+def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None) -> dict[str, Any]:
     rows = [r for r in outcome.rows if r.phase == 2]
     x_ref = np.array([r.x_ref for r in rows]).reshape(-1, 3)
     x_true = np.array([r.x_true for r in rows]).reshape(-1, 3)
@@ -183,6 +184,8 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None) -> dict[str, 
     if task is not None and rows:
         t = np.array([r.t for r in rows])
         extra = task.summary(t - t[0], x_ref, x_best)
+        if hand is not None:
+            extra.update(hand.summary(t, x_ref, x_best))
     return {
         "status": outcome.status,
         "reason": outcome.reason,

@@ -105,6 +105,11 @@ class Hand(ABC):
         """False once the hand knows the pen has been lost (simulation); True otherwise."""
         return True
 
+    def summary(self, t: np.ndarray, x_ref: np.ndarray, x: np.ndarray) -> dict:
+        """Extra ``summary.json`` entries (e.g. a disturbance's recovery) from the tracking
+        phase: t is the run time of each step (s), x_ref and x are (T, 3) tips. Default: none."""
+        return {}
+
 
 class SimulatedHand(Hand):
     """A hand whose time advances only when asked: sensors drive it forward."""

@@ -47,6 +47,10 @@ class RunConfig:
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
     diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)", "(0, inf)")
     stale_periods: int = param(5, "sensor periods without a valid update before abort", "[1, inf)")
+    freeze_after: float = param(
+        -1.0, "stop updating J this long into tracking (s); -1 = never (the paper's ablation)",
+        "[-1, inf)",
+    )
 
     @property
     def excitation_s(self) -> float:
@@ -167,7 +171,8 @@ class Loop:
             tau, dt = m.t - t0, m.t - prev_t
             q, qdot = hand.read()
             updated = False
-            if dt > 0 and tau > t_excite:
+            frozen = tracking and 0 <= cfg.freeze_after <= m.t - t_start
+            if dt > 0 and tau > t_excite and not frozen:
                 xdot = (x - prev_x)[axes] / dt
                 updated = est.update(dq_prev / dt, xdot, qdot)
 

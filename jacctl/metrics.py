@@ -39,3 +39,29 @@ def tracking_metrics(x_ref: np.ndarray, x: np.ndarray) -> dict[str, float | None
         "std_y_mm": float(e[:, 1].std()),
         "z_drift_mm": float(np.abs(z - z[0]).max()),
     }
+
+
+def recovery(t: np.ndarray, x_ref: np.ndarray, x: np.ndarray, t_event: float,
+             threshold_mm: float = 1.0, hold_s: float = 2.0) -> dict[str, float | bool | None]:
+    """How tracking came back after a disturbance at ``t_event``.
+
+    ``peak_mm``: the largest in-plane error after the event; ``recover_s``: time from
+    the peak until the error is below ``threshold_mm`` and stays there for ``hold_s``
+    (None if it never does); ``recovered``: whether that happened.
+    """
+    after = np.asarray(t) >= t_event
+    if not after.any():
+        return {"t_event_s": t_event, "peak_mm": None, "recover_s": None, "recovered": False}
+    e = 1e3 * np.linalg.norm((np.asarray(x_ref) - np.asarray(x))[after, :2], axis=1)
+    ta = np.asarray(t)[after]
+    i = int(np.argmax(e))
+    below = e[i:] < threshold_mm
+    recover_s = None
+    for k in np.flatnonzero(below):
+        j = i + k
+        later = (ta >= ta[j]) & (ta <= ta[j] + hold_s)
+        if ta[-1] >= ta[j] + hold_s and np.all(e[later] < threshold_mm):
+            recover_s = float(ta[j] - ta[i])
+            break
+    return {"t_event_s": t_event, "peak_mm": float(e[i]), "peak_at_s": float(ta[i]),
+            "recover_s": recover_s, "recovered": recover_s is not None}

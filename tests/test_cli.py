@@ -88,3 +88,9 @@ def test_jacctl_error_is_the_user_error_family():
     from jacctl import ConfigError, PluginError
 
     assert issubclass(ConfigError, JacctlError) and issubclass(PluginError, JacctlError)
+
+
+def test_bad_push_force_is_one_line(tmp_path):
+    r = jacctl("run", "--set", "hand.push_force=1,2", "--out", str(tmp_path / "r"))
+    assert r.returncode == 2 and "hand.push_force=(1.0, 2.0): expected 3 numbers" in r.stderr
+    assert not (tmp_path / "r").exists()

@@ -52,3 +52,24 @@ def test_xy_task_controls_only_the_plane(tmp_path):
     assert s["metrics"]["mean_xy_mm"] <= 0.15, s["metrics"]
     steps = load_steps(tmp_path / "xy")
     assert not any(k.startswith("J_z_") for k in steps)  # J is 2 x N
+
+
+def test_a_push_on_the_pen_is_reported_and_recovered_from(tmp_path):
+    res = jacctl.run(seed=0, duration=40, out=tmp_path / "p",
+                     set={"hand": {"push_at": 30.0, "push_s": 0.1, "push_force": "(1, 0, 0)"}})
+    d = res.summary["disturbance"]
+    assert res.summary["status"] == "completed", res.summary["reason"]
+    assert d["t_event_s"] == 30.0 and 30.0 <= d["peak_at_s"] < 32.0
+    assert d["peak_mm"] > 0.5  # the push really moved the tip (the undisturbed error is ~0.02)
+    assert d["recovered"] and d["recover_s"] < 2.0
+
+
+def test_frozen_jacobian_stops_learning(tmp_path):
+    res = jacctl.run(seed=0, duration=10, out=tmp_path / "f", set={"run": {"freeze_after": 0}})
+    steps = load_steps(tmp_path / "f")
+    track = steps["phase"] == 2
+    assert steps["updated"][steps["phase"] == 1].any()
+    assert not steps["updated"][track].any()
+    J = np.column_stack([steps[k] for k in steps if k.startswith("J_")])[track]
+    assert np.ptp(J, axis=0).max() == 0.0
+    assert res.summary["status"] == "completed"

@@ -18,7 +18,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from jacctl import HandInfo, JacctlError, SimulatedHand
+from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand
+from jacctl.metrics import recovery
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,11 @@ class MujocoHand(SimulatedHand):
 
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
+
+    def __init__(self, config):
+        self.config = config
+        if len(getattr(config, "push_force", (0, 0, 0))) != 3:
+            raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
         model, grasp = self._build()
@@ -104,9 +110,21 @@ class MujocoHand(SimulatedHand):
         return float(self.data.time)
 
     def advance(self, t: float) -> None:
-        n = int(round((t - self.data.time) / self.model.opt.timestep))
-        if n > 0:
-            mujoco.mj_step(self.model, self.data, nstep=n)
+        """Step to time ``t``; a configured push on the pen (``push_*`` fields) is applied
+        as an external force on the pen body over [push_at, push_at + push_s)."""
+        dt = self.model.opt.timestep
+        n = int(round((t - self.data.time) / dt))
+        c = self.config
+        t0, t1 = getattr(c, "push_at", -1.0), getattr(c, "push_at", -1.0) + getattr(c, "push_s", 0)
+        if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
+            if n > 0:
+                mujoco.mj_step(self.model, self.data, nstep=n)
+            return
+        for _ in range(n):  # step by step only while a push may start or end
+            on = t0 <= self.data.time < t1
+            self.data.xfrc_applied[self.pen_body, :3] = c.push_force if on else 0.0
+            mujoco.mj_step(self.model, self.data)
+        self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
     def read(self):
         return (self.data.actuator_length[self.ids].copy(),
@@ -114,6 +132,11 @@ class MujocoHand(SimulatedHand):
 
     def command(self, q) -> None:
         self.data.ctrl[self.ids] = q
+
+    def summary(self, t, x_ref, x) -> dict:
+        """With a push configured: its peak error, time back under 1 mm, and whether it did."""
+        push_at = getattr(self.config, "push_at", -1.0)
+        return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
 
     def true_tip(self):
         return self.data.site_xpos[self.tip_id]

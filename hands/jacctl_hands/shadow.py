@@ -46,9 +46,13 @@ class ShadowHand(MujocoHand):
         max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
         start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
                                    "[0, 0.05]")
+        push_at: float = param(-1.0, "push the pen at this simulated time (s); -1 = never",
+                               "[-1, inf)")
+        push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
+        push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
 
     def __init__(self, config: Config = Config()):
-        self.config = config
+        super().__init__(config)
         self.assets = asset_dir()  # fail before anything moves when the extra is missing
 
     @staticmethod

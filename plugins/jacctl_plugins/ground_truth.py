@@ -3,7 +3,9 @@
 Samples the true tip of a :class:`jacctl.SimulatedHand` every ``1/rate`` s of
 simulated time, delivers each sample ``latency`` s after its capture (the
 measurement keeps its capture time), and adds zero-mean Gaussian noise of
-``noise`` m per axis. Reading it advances the simulation: the sensor is the clock.
+``noise`` m per axis. For fault tests it can drop a fraction of updates
+(``dropouts``: delivered as invalid) and add gross errors to a fraction
+(``outliers``, uniform +-``outlier_size`` per axis). Reading it advances the simulation: the sensor is the clock.
 """
 
 from __future__ import annotations
@@ -24,6 +26,10 @@ class GroundTruthSensor(Sensor):
         rate: float = param(50.0, "samples per second (Hz)", "(0, 10000]")
         latency: float = param(0.0, "delay from capture to delivery (s)", "[0, 10]")
         noise: float = param(2e-5, "Gaussian noise per axis, standard deviation (m)", "[0, 0.01]")
+        dropouts: float = param(0.0, "fraction of updates delivered as invalid", "[0, 1)")
+        outliers: float = param(0.0, "fraction of updates with a gross error added", "[0, 1)")
+        outlier_size: float = param(0.01, "size of a gross error, per axis, uniform +- (m)",
+                                    "[0, 1]")
 
     def __init__(self, config: Config = Config()):
         self.config = config
@@ -62,8 +68,12 @@ class GroundTruthSensor(Sensor):
             self.pending.popleft()
         t, truth = self.pending.popleft()
         self.k += 1
-        x = truth + self.rng.normal(0.0, self.config.noise, 3) if self.config.noise else truth
-        return Measurement(t=t, x=x, valid=True, truth=truth)
+        c = self.config
+        x = truth + self.rng.normal(0.0, c.noise, 3) if c.noise else truth
+        if c.outliers and self.rng.random() < c.outliers:
+            x = x + self.rng.uniform(-c.outlier_size, c.outlier_size, 3)
+        valid = not (c.dropouts and self.rng.random() < c.dropouts)
+        return Measurement(t=t, x=x, valid=valid, truth=truth)
 
 
 @hookimpl
