@@ -147,6 +147,8 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     path = make_run_dir(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}")
     (path / "config.toml").write_text(to_toml(p.tables()))
+    for part in parts.values():
+        part.run_dir = path
     log: StepLog | None = None
 
     def on_step(step):
@@ -166,14 +168,15 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
         if log is not None:
             log.close()
         summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"],
-                            parts["hand"])
+                            parts["hand"], parts["sensor"])
         (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if figures:
             write_figures(path)
     return Result(path, summary, outcome)
 
 
-def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None) -> dict[str, Any]:
+def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
+              sensor=None) -> dict[str, Any]:
     rows = [r for r in outcome.rows if r.phase == 2]
     x_ref = np.array([r.x_ref for r in rows]).reshape(-1, 3)
     x_true = np.array([r.x_true for r in rows]).reshape(-1, 3)
@@ -199,6 +202,7 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None) ->
         "metrics_source": "true tip" if truth_known else "sensor",
         "metrics": tracking_metrics(x_ref, x_best),
         "sensor_metrics": tracking_metrics(x_ref, x_meas),
+        "sensor_stats": sensor.summary() if sensor is not None else {},
         **extra,
         "jacctl_version": __version__,
     }

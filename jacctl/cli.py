@@ -138,6 +138,10 @@ def _add_plugin_commands() -> None:
 
 def main(argv=None) -> None:
     """Console entry point: user errors become one line and exit code 2."""
+    import os
+
+    if not os.environ.get("DISPLAY"):  # headless: MuJoCo renders offscreen through EGL
+        os.environ.setdefault("MUJOCO_GL", "egl")
 
     def _term(signum, frame):
         raise KeyboardInterrupt

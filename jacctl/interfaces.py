@@ -12,13 +12,16 @@ Conventions (see docs/architecture.md):
 
 Every plugin class has a nested frozen dataclass ``Config`` and is constructed
 as ``Plugin(config)``; what it needs from the rest of the system is handed to it
-in ``open``/``reset``.
+in ``open``/``reset``. Before a run starts, the runner sets ``run_dir`` on every
+part to the run folder, where a plugin may write files of its own (a preview video,
+an ink image); it stays None outside a run.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -76,6 +79,8 @@ class Hand(ABC):
     Class attribute ``default_sensor`` names the sensor a run uses when none is given.
     """
 
+    run_dir: Path | None = None
+
     info: HandInfo
     default_sensor: str = "ground-truth"
 
@@ -127,6 +132,8 @@ class SimulatedHand(Hand):
 class Sensor(ABC):
     """Pen-tip measurements. ``read`` blocks until the next update: the sensor is the clock."""
 
+    run_dir: Path | None = None
+
     def check(self, hand: Hand) -> None:
         """Raise :class:`jacctl.JacctlError` if this sensor cannot serve ``hand``.
 
@@ -149,9 +156,15 @@ class Sensor(ABC):
     def close(self) -> None:
         """Stop delivering."""
 
+    def summary(self) -> dict:
+        """Statistics for ``summary.json`` under ``sensor_stats`` (frame counts, timing)."""
+        return {}
+
 
 class Estimator(ABC):
     """Online estimate of the task Jacobian J (m x N), with ``xdot ~= J @ qdot``."""
+
+    run_dir: Path | None = None
 
     @abstractmethod
     def reset(self, m: int, n: int) -> None:
@@ -174,6 +187,8 @@ class Estimator(ABC):
 
 class Controller(ABC):
     """Turns the reference, the measured tip and the current J into the next joint command."""
+
+    run_dir: Path | None = None
 
     @abstractmethod
     def reset(self, info: HandInfo, q0: np.ndarray) -> None:
@@ -199,6 +214,8 @@ class Controller(ABC):
 
 class Task(ABC):
     """A reference path for the pen tip, anchored where the tip is when tracking starts."""
+
+    run_dir: Path | None = None
 
     @abstractmethod
     def reset(self, x0: np.ndarray, reach: np.ndarray | None = None) -> None:

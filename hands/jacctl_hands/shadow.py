@@ -17,6 +17,8 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from jacctl import JacctlError, Plugin, hookimpl, param
 
 from .mujoco_hand import Grasp, MujocoHand
@@ -50,6 +52,7 @@ class ShadowHand(MujocoHand):
                                "[-1, inf)")
         push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
         push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
+        markers: bool = param(True, "add the ArUco desk board, pen marker and desk camera")
 
     def __init__(self, config: Config = Config()):
         super().__init__(config)
@@ -71,11 +74,20 @@ class ShadowHand(MujocoHand):
 
     def _build(self):
         from . import shadow_scene
+        from .markers import add_markers
 
         path = self.config.grasp or DATA
         grasp = Grasp.load(path)
-        model = shadow_scene.build_model(self.config.task, data_json=str(path))
-        return model, grasp
+        spec = shadow_scene.build_spec(self.config.task, data_json=str(path))
+        if self.config.markers:
+            # the desk webcam sees the work area from the front, above the desk
+            tip, top = shadow_scene.pen_ends(grasp.qpos, spec)
+            desk_top = float(grasp.scene.get("desk_top", 0.0))
+            add_markers(spec, "object", desk_origin=(tip[0] - 0.06, tip[1] - 0.1, desk_top),
+                        camera_pos=(tip[0] + 0.05, tip[1] - 0.3, desk_top + 0.33),
+                        camera_target=(tip[0], tip[1], desk_top + 0.05),
+                        pen_normal=(top - tip) / np.linalg.norm(top - tip))
+        return spec.compile(), grasp
 
 
 @hookimpl

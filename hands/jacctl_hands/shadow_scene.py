@@ -191,6 +191,16 @@ def _tip_from_qpos(free_qpos, L):
     return p - xm.reshape(3, 3)[:, 2] * (L / 2)
 
 
+def pen_ends(qpos, spec: mujoco.MjSpec) -> tuple[np.ndarray, np.ndarray]:
+    """World positions of the pen's tip and top end for a keyframe ``qpos``."""
+    half = float(spec.geom("object").size[1] + spec.geom("object").size[0])
+    free = np.asarray(qpos, float)[-7:]
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, free[3:7])
+    axis = R.reshape(3, 3)[:, 2]
+    return free[:3] - axis * half, free[:3] + axis * half
+
+
 def build_model(task_axes: str = "xyz", pen_radius: float = 0.007,
                 pen_length: float = 0.13, data_json=None,
                 scene: dict | None = None) -> mujoco.MjModel:

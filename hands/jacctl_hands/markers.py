@@ -1,0 +1,244 @@
+"""ArUco markers and a desk webcam for MuJoCo writing scenes (the ``aruco`` sensor's world).
+
+:func:`add_markers` adds to a scene spec
+
+* a **desk board**: three ArUco markers lying on the desk top that define the
+  paper frame (marker ``desk_ids[0]`` at the origin, ``desk_ids[1]`` along +x,
+  ``desk_ids[2]`` along +y; each is a thin textured box with a white margin),
+* a **pen marker**: a thin textured plate on a short stem at the pen's top end
+  (where fingers do not hide it), rigidly part of the pen body,
+* a **camera** placed like a desk webcam, looking down at the work area,
+
+and records the geometry the sensor needs in the model itself, as the custom text
+``aruco_markers`` (JSON, see :func:`geometry`): dictionary, marker ids and sizes,
+desk marker corners in the paper frame (= the world frame in simulation),
+the pen-marker-to-tip offset (marker frame), the camera name and render size.
+
+Textures are generated from ``cv2.aruco`` dictionary images at build time and
+passed to MuJoCo as raw pixel data (no image files). Marker frame convention
+(OpenCV's): origin at the centre of the printed face, x to the right of the
+printed image, y up the image, z out of the face; corners TL, TR, BR, BL are
+``(-s/2, s/2), (s/2, s/2), (s/2, -s/2), (-s/2, -s/2)``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+
+GEOMETRY_TEXT = "aruco_markers"
+DICTIONARY = "DICT_4X4_50"
+DESK_IDS = (0, 1, 2)
+PEN_ID = 10
+#: white margin around each printed marker, as a fraction of the marker side
+MARGIN = 0.25
+TEX_CELL_PX = 32  # texture pixels per marker cell
+BRIGHTNESS = 0.6  # material colour the texture is multiplied by
+
+
+def marker_image(marker_id: int, dictionary: str = DICTIONARY, cell_px: int = TEX_CELL_PX,
+                 margin: float = MARGIN) -> np.ndarray:
+    """Grey image (uint8) of one marker with its white margin, rows top first."""
+    import cv2
+
+    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
+    cells = d.markerSize + 2
+    img = cv2.aruco.generateImageMarker(d, int(marker_id), cells * cell_px, borderBits=1)
+    pad = int(round(margin * cells * cell_px))
+    return cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+
+
+def _quat_from_xyaxes(x, y) -> np.ndarray:
+    x = np.asarray(x, float)
+    x = x / np.linalg.norm(x)
+    y = np.asarray(y, float)
+    y = y - x * (x @ y)
+    y = y / np.linalg.norm(y)
+    R = np.column_stack([x, y, np.cross(x, y)])
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R.ravel())
+    return q
+
+
+def _quat_mat(q) -> np.ndarray:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, float))
+    return R.reshape(3, 3)
+
+
+def look_at(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Quaternion of a MuJoCo camera at ``pos`` looking at ``target`` (camera -z forward)."""
+    pos, target = np.asarray(pos, float), np.asarray(target, float)
+    back = pos - target
+    back /= np.linalg.norm(back)
+    x = np.cross(np.asarray(up, float), back)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.array([1.0, 0.0, 0.0])
+    return _quat_from_xyaxes(x, np.cross(back, x / np.linalg.norm(x)))
+
+
+def _add_texture_material(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> str:
+    tex = spec.add_texture()
+    tex.name = f"{name}_tex"
+    tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+    h, w = img.shape
+    tex.width, tex.height, tex.nchannel = w, h, 3
+    # rows top first: on the box's +z face the image's right is +x and its up is +y
+    tex.data = np.repeat(np.ascontiguousarray(img)[..., None], 3, axis=2).tobytes()
+    mat = spec.add_material()
+    mat.name = f"{name}_mat"
+    mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = tex.name
+    mat.texrepeat = np.array([1.0, 1.0])
+    mat.texuniform = False
+    # grey, not white: a saturated white margin biases the edges towards the black border
+    mat.rgba = np.array([BRIGHTNESS, BRIGHTNESS, BRIGHTNESS, 1.0])
+    mat.specular = 0.0
+    mat.shininess = 0.0
+    mat.reflectance = 0.0
+    return mat.name
+
+
+def add_markers(
+    spec: mujoco.MjSpec,
+    pen_body: str,
+    *,
+    tip_site: str = "pen_tip",
+    dictionary: str = DICTIONARY,
+    desk_ids: tuple[int, int, int] = DESK_IDS,
+    pen_id: int = PEN_ID,
+    desk_origin=(0.0, 0.0, 0.0),
+    desk_marker_size: float = 0.04,
+    desk_spacing: float = 0.12,
+    desk_yaw: float = 0.0,
+    pen_marker_size: float = 0.03,
+    pen_marker_pos=None,
+    pen_marker_quat=None,
+    stem: float = 0.01,
+    pen_normal=None,
+    camera_name: str = "desk_cam",
+    camera_pos=(0.0, -0.25, 0.32),
+    camera_target=(0.0, 0.0, 0.05),
+    fovy: float = 45.0,
+    width: int = 1280,
+    height: int = 720,
+    thickness: float = 0.001,
+) -> dict:
+    """Add the desk board, the pen marker and a desk camera to ``spec``; return the geometry.
+
+    pen_body: name of the pen's body; ``tip_site`` a site on it at the writing tip.
+    desk_origin: world point on the desk top where the origin marker's centre lies; the
+        other two sit ``desk_spacing`` m away along the board's x and y (rotated
+        ``desk_yaw`` rad about world z). The paper frame the sensor reports in is the
+        *world* frame, whatever the board's placement: the recorded corners are world points.
+    pen_marker_pos, pen_marker_quat: the printed face's centre and orientation in the pen
+        body frame. Default: a plate ``stem`` m beyond the pen's top end (the body's +z end
+        of its first capsule/cylinder geom, opposite the tip), facing along the pen axis.
+    pen_normal: the pen marker's expected normal in the paper (world) frame, e.g. its
+        normal in the grasp keyframe; the sensor's IPPE prior before it has a pose.
+        Default: the paper normal (+z), right while the marker faces up within ~25 deg.
+    camera_pos, camera_target: world position of the webcam and the point it looks at;
+        ``fovy`` (deg) and ``width`` x ``height`` the render the sensor should ask for
+        (the offscreen buffer is enlarged to fit).
+    """
+    import cv2  # noqa: F401  (fail early if OpenCV is missing)
+
+    body = spec.body(pen_body)
+    if body is None:
+        raise ValueError(f"the scene has no body {pen_body!r}")
+    site = spec.site(tip_site)
+    if site is None:
+        raise ValueError(f"the scene has no site {tip_site!r}")
+    tip_local = np.asarray(site.pos, float)
+
+    # --- desk board -------------------------------------------------------------------
+    c, s = np.cos(desk_yaw), np.sin(desk_yaw)
+    ex, ey = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
+    origin = np.asarray(desk_origin, float)
+    board_quat = _quat_from_xyaxes(ex, ey)
+    desk = []
+    for k, (mid, off) in enumerate(zip(desk_ids, [(0, 0), (1, 0), (0, 1)])):
+        centre = origin + desk_spacing * (off[0] * ex + off[1] * ey)
+        name = f"aruco_desk{k}"
+        mat = _add_texture_material(spec, name, marker_image(mid, dictionary))
+        half = desk_marker_size * (1 + 2 * MARGIN) / 2
+        spec.worldbody.add_geom(
+            name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
+            pos=centre + [0, 0, thickness / 2], quat=board_quat, material=mat,
+            contype=0, conaffinity=0, group=1, mass=0.0,
+        )
+        face = centre + [0, 0, thickness]
+        h = desk_marker_size / 2
+        corners = [face + h * (sx * ex + sy * ey) for sx, sy in [(-1, 1), (1, 1), (1, -1), (-1, -1)]]
+        desk.append({"id": int(mid), "size": desk_marker_size,
+                     "corners": np.array(corners).round(9).tolist()})
+
+    # --- pen marker -------------------------------------------------------------------
+    if pen_marker_pos is None or pen_marker_quat is None:
+        top = None
+        for g in body.geoms:
+            if int(g.type) in (int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+                               int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
+                half_len = float(g.size[1]) + (float(g.size[0])
+                                               if int(g.type) == int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+                                               else 0.0)
+                top = np.asarray(g.pos, float) + np.array([0, 0, half_len])
+                break
+        if top is None:
+            top = -tip_local
+        if pen_marker_pos is None:
+            pen_marker_pos = top + np.array([0.0, 0.0, stem + thickness])
+        if pen_marker_quat is None:
+            pen_marker_quat = np.array([1.0, 0.0, 0.0, 0.0])
+    pm_pos = np.asarray(pen_marker_pos, float)
+    pm_quat = np.asarray(pen_marker_quat, float)
+    Rm = _quat_mat(pm_quat)
+    mat = _add_texture_material(spec, "aruco_pen", marker_image(pen_id, dictionary))
+    half = pen_marker_size * (1 + 2 * MARGIN) / 2
+    body.add_geom(
+        name="aruco_pen", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
+        pos=pm_pos - Rm[:, 2] * thickness / 2, quat=pm_quat, material=mat,
+        contype=0, conaffinity=0, group=1, mass=0.0005,
+    )
+    if stem > 0:
+        body.add_geom(
+            name="aruco_pen_stem", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[0.002, stem / 2, 0], pos=pm_pos - Rm[:, 2] * (thickness + stem / 2),
+            quat=pm_quat, rgba=[0.2, 0.2, 0.2, 1], contype=0, conaffinity=0, group=1,
+            mass=0.0005,
+        )
+    tip_offset = Rm.T @ (tip_local - pm_pos)  # tip in the marker frame
+
+    # --- camera -----------------------------------------------------------------------
+    cam = spec.worldbody.add_camera(name=camera_name, pos=list(map(float, camera_pos)),
+                                    quat=look_at(camera_pos, camera_target))
+    cam.fovy = float(fovy)
+    g = spec.visual.global_
+    g.offwidth, g.offheight = max(int(g.offwidth), width), max(int(g.offheight), height)
+
+    geom = {
+        "dictionary": dictionary,
+        "desk": desk,
+        "pen": {"id": int(pen_id), "size": pen_marker_size,
+                "tip_offset": tip_offset.round(9).tolist(), "body": pen_body,
+                "pos": pm_pos.tolist(), "quat": pm_quat.tolist(),
+                **({} if pen_normal is None else
+                   {"normal": (np.asarray(pen_normal, float)
+                               / np.linalg.norm(pen_normal)).tolist()})},
+        "paper_normal": [0.0, 0.0, 1.0],
+        "camera": {"name": camera_name, "width": int(width), "height": int(height),
+                   "fovy": float(fovy)},
+    }
+    spec.add_text(name=GEOMETRY_TEXT, data=json.dumps(geom))
+    return geom
+
+
+def geometry(model: mujoco.MjModel) -> dict | None:
+    """The marker geometry :func:`add_markers` stored in a compiled model (None if absent)."""
+    i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, GEOMETRY_TEXT)
+    if i < 0:
+        return None
+    adr, size = int(model.text_adr[i]), int(model.text_size[i])
+    raw = bytes(model.text_data[adr: adr + size]).split(b"\0", 1)[0]
+    return json.loads(raw.decode())

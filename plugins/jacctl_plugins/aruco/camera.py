@@ -1,0 +1,304 @@
+"""Camera sources: where the ``aruco`` sensor's images come from.
+
+A :class:`CameraSource` is opened, grabbed from (``grab() -> (t, image)``, the capture
+time in seconds and a BGR or grey ``uint8`` image) and closed; ``intrinsics`` is the
+OpenCV camera matrix and distortion ``(K, dist)`` for the images it delivers.
+
+* :class:`WebcamSource`: an OpenCV ``VideoCapture`` (device index or path), a requested
+  resolution and rate, capture timestamps, intrinsics from a file written by
+  ``jacctl calibrate camera`` (JSON, or OpenCV YAML with ``camera_matrix`` /
+  ``dist_coeffs``).
+* :class:`MujocoCameraSource`: renders a named camera of a MuJoCo hand's scene at the
+  hand's current time (the sensor advances the hand), intrinsics from the camera's
+  ``fovy``, optional webcam-like blur and noise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from jacctl import JacctlError
+
+
+class CameraSource(ABC):
+    """A stream of timestamped images with known intrinsics."""
+
+    @abstractmethod
+    def open(self) -> None:
+        """Start the stream; raise :class:`jacctl.JacctlError` if the camera is absent."""
+
+    @abstractmethod
+    def grab(self) -> tuple[float, np.ndarray]:
+        """The next image and its capture time (s)."""
+
+    @property
+    @abstractmethod
+    def intrinsics(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera matrix K (3x3) and distortion coefficients of the delivered images."""
+
+    def close(self) -> None:
+        """Stop the stream."""
+
+
+# --- intrinsics files ------------------------------------------------------------------
+
+def save_intrinsics(path: str | os.PathLike, K, dist, size, rms: float | None = None,
+                    **extra) -> None:
+    """Write an intrinsics file: JSON (default) or OpenCV YAML (``.yaml``/``.yml``)."""
+    path = Path(path)
+    K, dist = np.asarray(K, float), np.asarray(dist, float).ravel()
+    if path.suffix.lower() in (".yaml", ".yml"):
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", int(size[0]))
+        fs.write("image_height", int(size[1]))
+        fs.write("camera_matrix", K)
+        fs.write("dist_coeffs", dist.reshape(1, -1))
+        if rms is not None:
+            fs.write("reprojection_error_px", float(rms))
+        fs.release()
+        return
+    d = {"width": int(size[0]), "height": int(size[1]), "K": K.tolist(), "dist": dist.tolist(),
+         "reprojection_error_px": None if rms is None else float(rms)}
+    d.update(extra)
+    path.write_text(json.dumps(d, indent=2) + "\n")
+
+
+def load_intrinsics(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """Read an intrinsics file: ``(K, dist, (width, height))``."""
+    path = Path(path)
+    if not path.exists():
+        raise JacctlError(f"intrinsics file {path} does not exist "
+                          f"(make one with `jacctl calibrate camera`)")
+    try:
+        if path.suffix.lower() in (".yaml", ".yml"):
+            fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+            K = fs.getNode("camera_matrix").mat()
+            dist = fs.getNode("dist_coeffs").mat()
+            size = (int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real()))
+            fs.release()
+            if K is None:
+                raise ValueError("no camera_matrix")
+            dist = np.zeros(5) if dist is None else dist.ravel()
+        else:
+            d = json.loads(path.read_text())
+            K, dist, size = np.asarray(d["K"], float), np.asarray(d["dist"], float), (
+                int(d["width"]), int(d["height"]))
+        if K.shape != (3, 3):
+            raise ValueError("K is not 3x3")
+    except (ValueError, KeyError, TypeError, cv2.error) as exc:
+        raise JacctlError(f"intrinsics file {path} is not readable: {exc}") from None
+    return np.asarray(K, float), np.asarray(dist, float).ravel(), size
+
+
+def scale_intrinsics(K, size_from, size_to) -> np.ndarray:
+    """K for the same lens at another resolution of the same aspect ratio."""
+    (w0, h0), (w1, h1) = size_from, size_to
+    if (w0, h0) == (w1, h1):
+        return np.asarray(K, float)
+    if abs(w0 / h0 - w1 / h1) > 1e-3:
+        raise JacctlError(f"the intrinsics were calibrated at {w0}x{h0}; the camera delivers "
+                          f"{w1}x{h1} (another aspect ratio): recalibrate at this resolution")
+    s = w1 / w0
+    K = np.asarray(K, float).copy()
+    K[0, 0] *= s
+    K[1, 1] *= s
+    K[0, 2] = (K[0, 2] + 0.5) * s - 0.5
+    K[1, 2] = (K[1, 2] + 0.5) * s - 0.5
+    return K
+
+
+def fovy_intrinsics(fovy_deg: float, width: int, height: int) -> np.ndarray:
+    """The camera matrix of a MuJoCo camera: f = (H/2)/tan(fovy/2), c = ((W-1)/2, (H-1)/2)."""
+    f = (height / 2) / np.tan(np.deg2rad(fovy_deg) / 2)
+    return np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
+
+
+# --- webcam ----------------------------------------------------------------------------
+
+def _quiet_opencv() -> None:
+    try:
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    except AttributeError:  # pragma: no cover
+        pass
+
+
+class WebcamSource(CameraSource):
+    """An OpenCV webcam (V4L2 / any VideoCapture backend) with timestamps and intrinsics.
+
+    device: an index ("0") or a path or URL ("/dev/video2", "rtsp://..."), or a video
+        file for replays. width, height, rate: requested format (the driver may refuse;
+        the delivered size is checked against the intrinsics).
+    intrinsics_file: written by ``jacctl calibrate camera``; "" = a rough guess
+        (f = width, no distortion), good enough for calibration only.
+    Timestamps: the driver's buffer time (``CAP_PROP_POS_MSEC``) mapped onto
+    ``time.monotonic()`` where the backend provides it, else the time ``grab()`` returned.
+    """
+
+    def __init__(self, device: str | int = 0, width: int = 1280, height: int = 720,
+                 rate: float = 30.0, intrinsics_file: str = "", gray: bool = False):
+        self.device, self.width, self.height, self.rate = device, width, height, rate
+        self.intrinsics_file, self.gray = intrinsics_file, gray
+        self.cap = None
+        self._K = self._dist = None
+        self._offset = None
+        self._last_t = -np.inf
+
+    def _device(self):
+        d = self.device
+        if isinstance(d, int) or (isinstance(d, str) and d.strip().isdigit()):
+            return int(d)
+        return str(d)
+
+    def open(self) -> None:
+        dev = self._device()
+        if isinstance(dev, int) and os.name == "posix" and Path("/dev").exists() \
+                and not Path(f"/dev/video{dev}").exists():
+            raise JacctlError(f"no camera attached: /dev/video{dev} does not exist "
+                              f"(set sensor.device to a camera index or path)")
+        if isinstance(dev, str) and dev.startswith("/dev/") and not Path(dev).exists():
+            raise JacctlError(f"no camera attached: {dev} does not exist")
+        _quiet_opencv()
+        cap = cv2.VideoCapture(dev)
+        if not cap.isOpened():
+            raise JacctlError(f"no camera attached: cannot open camera {self.device!r}")
+        if isinstance(dev, int) or dev.startswith("/dev/"):
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.height)
+            cap.set(cv2.CAP_PROP_FPS, self.rate)
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+        ok, frame = cap.read()
+        if not ok or frame is None:
+            cap.release()
+            raise JacctlError(f"camera {self.device!r} opened but delivers no frames")
+        self.cap = cap
+        h, w = frame.shape[:2]
+        self.size = (w, h)
+        if self.intrinsics_file:
+            K, dist, size = load_intrinsics(self.intrinsics_file)
+            self._K, self._dist = scale_intrinsics(K, size, (w, h)), dist
+        else:
+            self._K = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1.0]])
+            self._dist = np.zeros(5)
+
+    def grab(self) -> tuple[float, np.ndarray]:
+        if self.cap is None:
+            raise JacctlError("the webcam is not open")
+        if not self.cap.grab():
+            raise JacctlError(f"camera {self.device!r} stopped delivering frames")
+        now = time.monotonic()
+        ok, frame = self.cap.retrieve()
+        if not ok:
+            raise JacctlError(f"camera {self.device!r} stopped delivering frames")
+        t = now
+        ms = self.cap.get(cv2.CAP_PROP_POS_MSEC)
+        if ms and ms > 0:
+            if self._offset is None:
+                self._offset = now - ms / 1e3
+            tc = self._offset + ms / 1e3
+            if tc > self._last_t and abs(tc - now) < 1.0:
+                t = tc
+        self._last_t = t
+        if self.gray and frame.ndim == 3:
+            frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        return t, frame
+
+    @property
+    def intrinsics(self):
+        return self._K, self._dist
+
+    def close(self) -> None:
+        if self.cap is not None:
+            self.cap.release()
+            self.cap = None
+
+
+# --- MuJoCo ----------------------------------------------------------------------------
+
+class MujocoCameraSource(CameraSource):
+    """Renders camera ``camera`` of a MuJoCo hand's scene at the hand's current time.
+
+    hand: anything with ``model`` and ``data`` (jacctl's MuJoCo hands) and ``time``.
+    noise: Gaussian pixel noise, standard deviation in grey levels; blur: Gaussian blur
+    sigma (px), both applied after rendering like a webcam's optics and sensor.
+    gray: deliver grey images (what the detector uses; cheaper to add noise to).
+    Sites are not rendered (a real camera does not see them).
+    """
+
+    def __init__(self, hand, camera: str, width: int = 1280, height: int = 720,
+                 noise: float = 0.0, blur: float = 0.0, rng: np.random.Generator | None = None,
+                 gray: bool = True):
+        self.hand, self.camera, self.width, self.height = hand, camera, width, height
+        self.noise, self.blur, self.gray = noise, blur, gray
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.renderer = None
+
+    def open(self) -> None:
+        import mujoco
+
+        model = getattr(self.hand, "model", None)
+        if model is None or getattr(self.hand, "data", None) is None:
+            raise JacctlError("the mujoco camera source needs a MuJoCo hand (model and data)")
+        self.cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera)
+        if self.cam_id < 0:
+            raise JacctlError(f"the scene has no camera {self.camera!r}: add the markers and "
+                              f"desk camera with jacctl_hands.markers.add_markers")
+        g = model.vis.global_
+        g.offwidth, g.offheight = max(g.offwidth, self.width), max(g.offheight, self.height)
+        try:
+            self.renderer = mujoco.Renderer(model, self.height, self.width)
+        except Exception as exc:  # noqa: BLE001  (no OpenGL: any error, one line)
+            raise JacctlError(f"cannot render offscreen ({exc}); set MUJOCO_GL=egl") from None
+        self.option = mujoco.MjvOption()
+        self.option.sitegroup[:] = 0
+        self._K = fovy_intrinsics(float(model.cam_fovy[self.cam_id]), self.width, self.height)
+
+    def render(self) -> np.ndarray:
+        """The clean RGB render of the current state."""
+        self.renderer.update_scene(self.hand.data, camera=self.cam_id, scene_option=self.option)
+        return self.renderer.render()
+
+    def degrade(self, img: np.ndarray) -> np.ndarray:
+        """Webcam-like blur and noise on a rendered image (uint8 in and out).
+
+        The noise is drawn once into a bank (4 frames, 32 px larger) and each frame adds
+        a random crop of it: fresh Gaussian noise for a 720p frame costs ~30 ms."""
+        if self.blur > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.blur)
+        if self.noise > 0:
+            shape = img.shape
+            bank = getattr(self, "_bank", None)
+            if bank is None or bank.shape[1:] != (shape[0] + 32, shape[1] + 32, *shape[2:]):
+                bank = self.rng.standard_normal((4, shape[0] + 32, shape[1] + 32, *shape[2:]),
+                                                dtype=np.float32) * np.float32(self.noise)
+                self._bank = bank = np.round(bank).astype(np.int16)
+            k, dy, dx = self.rng.integers(0, 4), *self.rng.integers(0, 33, 2)
+            n = bank[k, dy:dy + shape[0], dx:dx + shape[1]]
+            img = np.clip(img.astype(np.int16) + n, 0, 255).astype(np.uint8)
+        return img
+
+    def grab(self) -> tuple[float, np.ndarray]:
+        rgb = self.render()
+        img = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY if self.gray else cv2.COLOR_RGB2BGR)
+        return float(self.hand.data.time), self.degrade(img)
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """True world-to-OpenCV-camera ``(R, t)``: x_cam = R @ x_world + t."""
+        d = self.hand.data
+        Rc = d.cam_xmat[self.cam_id].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        return Rc.T, -Rc.T @ d.cam_xpos[self.cam_id]
+
+    @property
+    def intrinsics(self):
+        return self._K, np.zeros(5)
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None

@@ -1,0 +1,321 @@
+"""Sensor ``aruco``: the pen tip from ArUco markers seen by a camera.
+
+Pipeline per frame (see docs/perception.md): grab (webcam, or render the MuJoCo scene
+at the frame time after advancing the simulated hand to it) -> detect markers
+unrefined on the full frame, AprilTag-refine crops around each -> the paper frame from
+the desk markers (first frames, then frozen) -> the pen marker's IPPE_SQUARE pose
+chosen by a prior -> tip = pose + calibrated offset, in the paper frame ->
+constant-velocity Kalman filter with a Mahalanobis gate -> ``Measurement`` with the
+capture time. ``valid=False`` once no measurement has been accepted for ``coast_s``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from jacctl import JacctlError, Measurement, Sensor, SimulatedHand, param
+
+from .camera import MujocoCameraSource, WebcamSource
+from .detect import Layout, MarkerDetector, PaperFrame, choose_pose, marker_pose_candidates
+from .tracker import TipFilter
+
+GEOMETRY_TEXT = "aruco_markers"  # the custom text jacctl_hands.markers.add_markers writes
+
+
+def model_geometry(model) -> dict | None:
+    """The marker geometry stored in a MuJoCo model by ``add_markers`` (None if absent)."""
+    import mujoco
+
+    i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, GEOMETRY_TEXT)
+    if i < 0:
+        return None
+    adr, size = int(model.text_adr[i]), int(model.text_size[i])
+    return json.loads(bytes(model.text_data[adr: adr + size]).split(b"\0", 1)[0].decode())
+
+
+def load_tip_file(path: str) -> np.ndarray:
+    p = Path(path)
+    if not p.exists():
+        raise JacctlError(f"tip file {p} does not exist (make one with `jacctl calibrate tip`)")
+    try:
+        off = np.asarray(json.loads(p.read_text())["tip_offset"], float)
+        if off.shape != (3,):
+            raise ValueError("tip_offset is not a 3-vector")
+    except (ValueError, KeyError, TypeError) as exc:
+        raise JacctlError(f"tip file {p} is not readable: {exc}") from None
+    return off
+
+
+class ArucoSensor(Sensor):
+    """Pen tip from ArUco markers in camera images (a webcam, or a rendered MuJoCo camera)."""
+
+    @dataclass(frozen=True)
+    class Config:
+        source: str = param("mujoco", "image source: a rendered scene camera or a webcam",
+                            choices=("mujoco", "webcam"))
+        device: str = param("0", "webcam index or path (/dev/video2, a video file)")
+        camera: str = param("", "MuJoCo camera name; empty = the one add_markers placed")
+        width: int = param(1280, "image width (px)", "[64, 4096]")
+        height: int = param(720, "image height (px)", "[48, 4096]")
+        rate: float = param(30.0, "frames per second (Hz); simulated frame period = 1/rate",
+                            "[1, 240]")
+        latency: float = param(0.0, "simulated delay from capture to delivery (s), < 1/rate",
+                               "[0, 1)")
+        intrinsics: str = param("", "webcam intrinsics file from `jacctl calibrate camera`")
+        noise: float = param(3.0, "simulated pixel noise, std (grey levels)", "[0, 100]")
+        blur: float = param(0.7, "simulated optical blur, Gaussian sigma (px)", "[0, 10]")
+        dictionary: str = param("DICT_4X4_50", "ArUco dictionary (webcam; a scene names its own)")
+        desk_ids: tuple[int, ...] = param((0, 1, 2), "desk marker ids: origin, +x, +y (webcam)")
+        pen_id: int = param(10, "pen marker id (webcam)", "[0, 1000]")
+        desk_marker_size: float = param(0.04, "printed desk marker side (m, webcam)", "(0, 1]")
+        desk_spacing: float = param(0.12, "desk marker centre spacing (m, webcam)", "(0, 2]")
+        pen_marker_size: float = param(0.03, "printed pen marker side (m, webcam)", "(0, 1]")
+        tip_offset: tuple[float, ...] = param(
+            (), "tip in the pen-marker frame (m), 3 values; empty = the scene's / tip_file")
+        tip_file: str = param("", "tip offset file from `jacctl calibrate tip` (webcam)")
+        refine: str = param("edges", "corner refinement: edge-line fits (edges) or OpenCV's "
+                            "methods on crops around each marker",
+                            choices=("apriltag", "edges", "subpix", "contour", "none"))
+        crop: int = param(150, "refinement crop side around each marker (px, OpenCV methods)",
+                          "[32, 2048]")
+        downscale: int = param(0, "detect on a frame shrunk by this factor, refine at full "
+                                  "size; 0 = auto (2 from 1000 px wide)", "[0, 8]")
+        paper_frames: int = param(10, "frames the paper frame is averaged over", "[1, 1000]")
+        meas_noise: float = param(3e-4, "Kalman measurement noise, std per axis (m)", "(0, 0.1]")
+        accel_noise: float = param(0.05, "Kalman white-acceleration density (m/s^2/sqrt(Hz))",
+                                   "(0, 100]")
+        gate: float = param(16.0, "Mahalanobis gate on d^2 (3 dof)", "(0, inf)")
+        resync_after: int = param(3, "consecutive consistent rejections before re-sync",
+                                  "[1, 1000]")
+        resync_spread: float = param(0.005, "max spread of those rejections (m)", "(0, 1]")
+        coast_s: float = param(0.2, "predict-only time without an accepted measurement "
+                                    "before the data are stale (valid=False)", "[0, 10]")
+        smooth: bool = param(True, "deliver the filtered tip (else the gated raw one)")
+        dropouts: float = param(0.0, "fault test: fraction of frames dropped", "[0, 1]")
+        outliers: float = param(0.0, "fault test: fraction of gross outliers", "[0, 1]")
+        outlier_size: float = param(0.02, "fault test: outlier displacement (m)", "(0, 1]")
+        preview: str = param("", "write annotated frames to this video (.avi/.mp4); a relative "
+                                 "path is inside the run folder")
+        preview_every: int = param(1, "annotate every n-th frame", "[1, 1000]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+        self.source = None
+        self.writer = None
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.config.rate
+
+    # --- setup -------------------------------------------------------------------------
+
+    def _layout_mujoco(self, hand):
+        g = model_geometry(hand.model)
+        if g is None:
+            raise JacctlError("this scene has no ArUco markers: build it with "
+                              "jacctl_hands.markers.add_markers (or use sensor ground-truth)")
+        return Layout.from_geometry(g), g
+
+    def _layout_webcam(self):
+        c = self.config
+        if len(c.desk_ids) != 3:
+            raise JacctlError("sensor.desk_ids needs three ids: origin, +x, +y")
+        lay = Layout.printed(c.dictionary, c.desk_ids, c.pen_id, c.desk_marker_size,
+                             c.desk_spacing, c.pen_marker_size)
+        if c.tip_file:
+            lay.tip_offset = load_tip_file(c.tip_file)
+        return lay
+
+    def open(self, hand, rng) -> None:
+        c = self.config
+        self.hand = hand
+        seeds = rng.integers(0, 2**63, 2)
+        noise_rng, self.fault_rng = np.random.default_rng(seeds[0]), np.random.default_rng(seeds[1])
+        self.sim = c.source == "mujoco"
+        if self.sim:
+            if not isinstance(hand, SimulatedHand) or getattr(hand, "model", None) is None:
+                raise JacctlError("sensor.source=mujoco needs a simulated MuJoCo hand; "
+                                  "use sensor.source=webcam on hardware")
+            if c.latency >= self.period:
+                raise JacctlError(f"sensor.latency={c.latency} must be below the frame period "
+                                  f"{self.period:.4f} s")
+            self.layout, g = self._layout_mujoco(hand)
+            cam = c.camera or g["camera"]["name"]
+            self.source = MujocoCameraSource(hand, cam, c.width, c.height, c.noise, c.blur,
+                                             noise_rng, gray=True)
+        else:
+            self.layout = self._layout_webcam()
+            self.source = WebcamSource(c.device, c.width, c.height, c.rate, c.intrinsics,
+                                       gray=True)
+        if c.tip_offset:
+            if len(c.tip_offset) != 3:
+                raise JacctlError("sensor.tip_offset needs 3 values (m, pen-marker frame)")
+            self.layout.tip_offset = np.asarray(c.tip_offset, float)
+        self.source.open()
+        self.K, self.dist = self.source.intrinsics
+        self.detector = MarkerDetector(self.layout.dictionary, c.refine, c.crop, self.layout.ids,
+                                       c.downscale)
+        self.paper = PaperFrame(self.layout, self.K, self.dist, c.paper_frames)
+        self.filter = TipFilter(c.meas_noise, c.accel_noise, c.gate, c.resync_after,
+                                c.resync_spread, c.coast_s)
+        self.prev_R, self.prev_t = None, -np.inf
+        self.times: list[float] = []  # perception seconds per frame (detect..filter)
+        self.counts = dict(frames=0, pen_seen=0, pending=0, accepted=0, rejected=0, resync=0,
+                           missing=0,
+                           dropped=0, outliers=0, invalid=0)
+        self.t0 = hand.time if self.sim else None
+        self.k = 0
+        self._estimate_paper()
+        if c.preview:  # a relative path lands in the run folder
+            self._open_preview(str(Path(self.run_dir or ".") / c.preview))
+
+    def _estimate_paper(self) -> None:
+        """The paper frame from the first frames (the hand holds still meanwhile)."""
+        seen = set()
+        for _ in range(3 * self.config.paper_frames + 5):
+            _, img = self.source.grab()
+            dets = self.detector.detect(img)
+            seen |= set(dets)
+            if self.paper.add(dets):
+                return
+        raise JacctlError(
+            f"the paper frame needs >= 2 of the desk markers {sorted(self.layout.desk)} in "
+            f"view; saw ids {sorted(seen) or 'none'} in {3 * self.config.paper_frames + 5} frames")
+
+    def reset_paper(self) -> None:
+        """Re-estimate the paper frame from the coming frames (measurements invalid meanwhile)."""
+        self.paper.reset()
+
+    # --- per frame ---------------------------------------------------------------------
+
+    def read(self) -> Measurement:
+        if self.sim:
+            tc = self.t0 + self.k * self.period
+            self.k += 1
+            self.hand.advance(tc)
+            t, img = self.source.grab()
+            truth = np.array(self.hand.true_tip(), float)
+            m = self.process(t, img, truth)
+            if self.config.latency:
+                self.hand.advance(tc + self.config.latency)
+            return m
+        t, img = self.source.grab()
+        tt = self.hand.true_tip() if self.hand is not None else None
+        return self.process(t, img, None if tt is None else np.array(tt, float))
+
+    def measure(self, img) -> tuple[np.ndarray | None, dict, tuple | None]:
+        """Raw tip (paper frame) of one image, the detections and the chosen pen pose."""
+        dets = self.detector.detect(img)
+        if not self.paper.ready:
+            self.paper.add(dets)
+            return None, dets, None
+        corners = dets.get(self.layout.pen_id)
+        if corners is None:
+            return None, dets, None
+        cands = marker_pose_candidates(corners, self.layout.pen_size, self.K, self.dist)
+        prior_normal = self.paper.R @ (self.layout.pen_normal if self.layout.pen_normal
+                                       is not None else self.layout.paper_normal)
+        R, t = choose_pose(cands, self.prior_R(), prior_normal)
+        tip_cam = R @ self.layout.tip_offset + t
+        return self.paper.to_paper(tip_cam), dets, (R, t)
+
+    def prior_R(self):
+        """The previous accepted pen rotation (camera frame) if recent, else None."""
+        t = self.filter.t if self.filter.t is not None else -np.inf
+        return self.prev_R if t - self.prev_t <= 0.5 else None
+
+    def process(self, t: float, img: np.ndarray, truth=None) -> Measurement:
+        c = self.config
+        t_start = time.perf_counter()
+        z, dets, pose = self.measure(img)
+        self.counts["frames"] += 1
+        if z is not None:
+            self.counts["pen_seen"] += 1
+        if c.dropouts or c.outliers:
+            u = self.fault_rng.random()
+            if u < c.dropouts:
+                z = None
+                self.counts["dropped"] += 1
+            elif u < c.dropouts + c.outliers and z is not None:
+                d = self.fault_rng.normal(size=3)
+                z = z + d / np.linalg.norm(d) * c.outlier_size * self.fault_rng.uniform(0.5, 1.5)
+                self.counts["outliers"] += 1
+        status = self.filter.step(t, z)
+        self.counts["missing" if status == "missing" else
+                    "accepted" if status in ("init", "accepted") else status] += 1
+        if status in ("init", "accepted", "resync") and pose is not None:
+            self.prev_R, self.prev_t = pose[0], t
+        self.times.append(time.perf_counter() - t_start)
+        if self.writer is not None and (self.counts["frames"] - 1) % c.preview_every == 0:
+            self._write_preview(img, dets, pose)
+        if not self.filter.initialised or self.filter.stale(t):
+            self.counts["invalid"] += 1
+            return Measurement(t=t, x=np.full(3, np.nan), valid=False, truth=truth)
+        if c.smooth or status not in ("init", "accepted", "resync"):
+            x = self.filter.position
+        else:
+            x = np.asarray(z, float)
+        return Measurement(t=t, x=x, valid=True, truth=truth)
+
+    def summary(self) -> dict:
+        return self.stats()
+
+    def stats(self) -> dict:
+        """Frame counts and perception time per frame (ms) so far."""
+        ms = np.array(self.times) * 1e3 if self.times else np.zeros(1)
+        return dict(self.counts, perception_ms_mean=float(ms.mean()),
+                    perception_ms_p95=float(np.percentile(ms, 95)),
+                    paper_rms_px=self.paper.rms)
+
+    # --- preview -----------------------------------------------------------------------
+
+    def _open_preview(self, path: str) -> None:
+        fourcc = cv2.VideoWriter_fourcc(*("mp4v" if path.endswith(".mp4") else "MJPG"))
+        w, h = self.config.width, self.config.height
+        if not self.sim and self.source.size:
+            w, h = self.source.size
+        self.writer = cv2.VideoWriter(path, fourcc, self.config.rate / self.config.preview_every,
+                                      (w, h))
+        if not self.writer.isOpened():
+            self.writer = None
+            raise JacctlError(f"cannot write the preview video {path}")
+
+    def annotate(self, img, dets, pose, target=None) -> np.ndarray:
+        """A BGR frame with the markers, the paper and pen axes, the tip and a target."""
+        out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+        if dets:
+            ids = np.array(list(dets), np.int32).reshape(-1, 1)
+            cs = [d.reshape(1, 4, 2).astype(np.float32) for d in dets.values()]
+            cv2.aruco.drawDetectedMarkers(out, cs, ids)
+        if self.paper.ready:
+            rp = cv2.Rodrigues(self.paper.R)[0]
+            cv2.drawFrameAxes(out, self.K, self.dist, rp, self.paper.t, 0.05, 2)
+            pts = []
+            if self.filter.initialised:
+                pts.append((self.filter.position, (0, 0, 255)))
+            if target is not None:
+                pts.append((np.asarray(target, float), (0, 255, 0)))
+            for p, col in pts:
+                uv, _ = cv2.projectPoints(p.reshape(1, 3), rp, self.paper.t, self.K, self.dist)
+                cv2.circle(out, tuple(int(round(v)) for v in uv.ravel()), 5, col, 2)
+        if pose is not None:
+            cv2.drawFrameAxes(out, self.K, self.dist, cv2.Rodrigues(pose[0])[0], pose[1],
+                              self.layout.pen_size, 2)
+        return out
+
+    def _write_preview(self, img, dets, pose) -> None:
+        self.writer.write(self.annotate(img, dets, pose))
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+        if self.source is not None:
+            self.source.close()
+            self.source = None
