@@ -1,0 +1,85 @@
+"""Hand ``orca-sim``: the ORCA hand in MuJoCo (orca-sim's model), holding a pen.
+
+The MJCF is the one the ``orca-sim`` package ships (install ``jacctl[orca]``; its
+``__init__`` imports gymnasium, so the file is located without importing it), assembled
+into a writing scene by :mod:`jacctl_hands.grasp` from :data:`DESCRIPTION`. The grasp
+lives in ``data/orca-sim.json``, made and validated by ``jacctl grasp --hand orca-sim``.
+
+Controlled: the paper's 10 joints, with the same names and order as the hardware driver
+(:data:`jacctl_hands.orca.WRITING_JOINTS`), so a config written for one runs on the other.
+orca-sim uses orca-core v1 names (``right_thumb_mcp`` ... ): v2 ``thumb_cmc`` is v1
+``thumb_mcp`` and v2 ``thumb_mcp`` is v1 ``thumb_pip``; the rest match. The command space is
+the simulator's joint angle (rad; orca-sim's joints have nonzero ``ref``, so it is offset from
+the hardware's calibrated zero). Wrist, ring and pinky hold their grip pose. Task xy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from jacctl import Plugin, hookimpl, param
+
+from .grasp import HandDescription
+from .mjcf_hand import DescribedHand
+
+DATA = Path(__file__).parent / "data" / "orca-sim.json"
+
+#: jacctl/orca-core v2 joint name -> orca-sim (v1, right hand) joint name
+SIM_JOINT = {
+    "thumb_cmc": "right_thumb_mcp", "thumb_abd": "right_thumb_abd",
+    "thumb_mcp": "right_thumb_pip", "thumb_dip": "right_thumb_dip",
+    "index_abd": "right_index_abd", "index_mcp": "right_index_mcp",
+    "index_pip": "right_index_pip",
+    "middle_abd": "right_middle_abd", "middle_mcp": "right_middle_mcp",
+    "middle_pip": "right_middle_pip",
+}
+#: the hardware driver's writing joints (kept in sync by tests/test_hands_sim.py)
+WRITING_JOINTS = tuple(SIM_JOINT)
+
+DESCRIPTION = dict(
+    name="orca-sim",
+    model="pkg:orca_sim/scene_right.xml",
+    controlled=[SIM_JOINT[j] + "_actuator" for j in WRITING_JOINTS],
+    joints=list(WRITING_JOINTS),
+    thumb="right_thumb_dp",
+    fingers=["right_index_ip", "right_middle_ip"],
+    held={"right_ring_mcp_actuator": 1.2, "right_ring_pip_actuator": 1.2,
+          "right_pinky_mcp_actuator": 1.2, "right_pinky_pip_actuator": 1.2},
+    task="xy",
+    grasp=str(DATA),
+    scene=dict(pen_radius=0.006, pen_length=0.13, tip_offset=0.08, kp_scale=10.0),
+    search=dict(max_dq=0.02),
+    gains={
+        "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+        "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
+        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
+    },
+)
+
+
+class OrcaSimHand(DescribedHand):
+    """ORCA hand (MuJoCo, orca-sim's model), the paper's 10 joints, pen tripod grip."""
+
+    plugin_name = "orca-sim"
+
+    @dataclass(frozen=True)
+    class Config:
+        task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
+        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
+        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
+                                   "[0, 0.05]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+        self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without orca-sim
+
+    @classmethod
+    def description_for(cls, config) -> HandDescription:
+        return HandDescription.from_dict(dict(DESCRIPTION, task=config.task))
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("hand", "orca-sim", OrcaSimHand)]

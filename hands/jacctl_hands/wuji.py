@@ -1,0 +1,74 @@
+"""Hand ``wuji``: the Wuji Hand 2 in MuJoCo, holding a pen in a thumb/index/middle tripod.
+
+The model is the official Hand 2 MJCF shipped by ``aiowuji`` (install ``jacctl[wuji]``;
+located without importing it), assembled into a writing scene by
+:mod:`jacctl_hands.grasp` from :data:`DESCRIPTION`. The grasp keyframe and the six
+grip poses live in ``data/wuji.json``, made and validated by ``jacctl grasp --hand wuji``.
+
+Controlled (N = 12; this hand has no wrist): thumb cmc_flex, cmc_abd, mcp, ip; index and
+middle mcp_flex, mcp_abd, pip, dip. Ring and little fingers hold a curled pose. Task xyz.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from jacctl import Plugin, hookimpl, param
+
+from .grasp import HandDescription
+from .mjcf_hand import DescribedHand
+
+DATA = Path(__file__).parent / "data" / "wuji.json"
+JOINTS = ("thumb_cmc_flex", "thumb_cmc_abd", "thumb_mcp", "thumb_ip",
+          "index_mcp_flex", "index_mcp_abd", "index_pip", "index_dip",
+          "middle_mcp_flex", "middle_mcp_abd", "middle_pip", "middle_dip")
+
+DESCRIPTION = dict(
+    name="wuji",
+    model="pkg:aiowuji/models/wuji_hand2/mjcf/right.xml",
+    controlled=[f"r_{f}J{i}" for f in ("TH", "FF", "MF") for i in range(4)],
+    joints=list(JOINTS),
+    thumb="r_thumb_distal",
+    fingers=["r_index_finger_distal", "r_middle_finger_distal"],
+    tip_sites={"r_thumb_distal": "r_thumb_tip", "r_index_finger_distal": "r_index_finger_tip",
+               "r_middle_finger_distal": "r_middle_finger_tip"},
+    held={"r_RFJ0": 1.2, "r_RFJ2": 1.2, "r_RFJ3": 0.8, "r_LFJ0": 1.2, "r_LFJ2": 1.2,
+          "r_LFJ3": 0.8},
+    task="xyz",
+    grasp=str(DATA),
+    scene=dict(pen_radius=0.006, pen_length=0.13, tip_offset=0.08, kp_scale=10.0),
+    search=dict(max_dq=0.04, squeeze=(2.0, 1.0)),
+    gains={
+        "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+        "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
+        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
+    },
+)
+
+
+class WujiHand(DescribedHand):
+    """Wuji Hand 2 (MuJoCo, aiowuji's model), 12 joints, pen tripod grip, no wrist."""
+
+    plugin_name = "wuji"
+
+    @dataclass(frozen=True)
+    class Config:
+        task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
+        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
+        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
+                                   "[0, 0.05]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = config
+        self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without aiowuji
+
+    @classmethod
+    def description_for(cls, config) -> HandDescription:
+        return HandDescription.from_dict(dict(DESCRIPTION, task=config.task))
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("hand", "wuji", WujiHand)]

@@ -1,0 +1,173 @@
+"""The simulated Wuji Hand 2 and ORCA hands, the generic grasp pipeline and the TOML hand."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from jacctl_hands import grasp as G
+
+import jacctl
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "hands" / "jacctl_hands" / "data"
+EXAMPLE = ROOT / "examples" / "jacctl-hand-example"
+
+pytest.importorskip("aiowuji")
+
+
+@pytest.fixture(autouse=True)
+def _home(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))  # wuji-sdk writes under ~/.wuji
+
+
+def _hand(name, **cfg):
+    pm = jacctl.PluginManager()
+    return pm.build("hand", name, cfg)
+
+
+def test_wuji_model_loads_with_its_twelve_joints():
+    from jacctl_hands.wuji import JOINTS
+
+    hand = _hand("wuji")
+    info = hand.open(np.random.default_rng(0))
+    assert info.joints == JOINTS and info.n == 12 and info.task_axes == "xyz"
+    assert info.grip_poses.shape == (6, 12)
+    assert hand.model.opt.integrator == 0  # Euler: the control callback never runs mid-step
+    assert hand.pen_held()
+
+
+def test_orca_sim_uses_the_hardware_drivers_joint_names_and_order():
+    pytest.importorskip("orca_sim", reason="orca-sim not installed")
+    from jacctl_hands.orca import WRITING_JOINTS
+    from jacctl_hands.orca_sim import WRITING_JOINTS as SIM
+
+    assert SIM == WRITING_JOINTS
+    hand = _hand("orca-sim")
+    info = hand.open(np.random.default_rng(0))
+    assert info.joints == WRITING_JOINTS and info.task_axes == "xy"
+    # wrist, ring and pinky are not commanded
+    held = {hand.model.actuator(i).name for i in range(hand.model.nu)} - {
+        hand.model.actuator(i).name for i in hand.ids}
+    assert {"right_wrist_actuator", "right_ring_mcp_actuator",
+            "right_pinky_pip_actuator"} <= held
+
+
+@pytest.mark.parametrize("name", ["wuji", "orca-sim"])
+def test_packaged_grasp_revalidates(name):
+    """The shipped grasp holds after settling and through the excitation sweep."""
+    if name == "orca-sim":
+        pytest.importorskip("orca_sim")
+    hand = _hand(name)
+    desc = hand.description()
+    dj = json.loads((DATA / f"{name}.json").read_text())
+    assert dj["controlled"] == desc.controlled
+    rep = G.validate(G.Scene(desc, dj["scene"]), dj, quick=True, circle_s=0)
+    assert rep["hold"]["held"] and rep["hold"]["drift_mm"] < 1.0, rep
+    sweep = rep["sweep"][0]
+    assert sweep["held"] and sweep["steps_without_full_grip"] < 45, rep
+
+
+def test_description_round_trips_through_toml(tmp_path):
+    p = tmp_path / "h.toml"
+    p.write_text('name = "x"\nmodel = "m.xml"\ncontrolled = ["a"]\nthumb = "t"\n'
+                 'fingers = ["f"]\n[pen]\nradius = 0.005\ntip_offset = 0.07\n'
+                 '[mount]\npos = [0, 0, 0.2]\n')
+    d = G.HandDescription.from_toml(p)
+    assert d.scene == {"pen_radius": 0.005, "tip_offset": 0.07, "mount_pos": [0, 0, 0.2]}
+    assert d.base == str(tmp_path)
+    p.write_text('name = "x"\nmodel = "m.xml"\n')
+    with pytest.raises(jacctl.JacctlError, match="missing keys"):
+        G.HandDescription.from_toml(p)
+
+
+def _wuji_toml(tmp_path, grasp):
+    from jacctl_hands.wuji import DESCRIPTION
+
+    lines = ['name = "toml-wuji"', f'model = "{DESCRIPTION["model"]}"',
+             f"controlled = {json.dumps(DESCRIPTION['controlled'])}",
+             f'thumb = "{DESCRIPTION["thumb"]}"', f"fingers = {json.dumps(DESCRIPTION['fingers'])}",
+             'task = "xyz"', f'grasp = "{grasp}"', "[held]"]
+    lines += [f'{k} = {v}' for k, v in DESCRIPTION["held"].items()]
+    lines += ["[tip_sites]"] + [f'{k} = "{v}"' for k, v in DESCRIPTION["tip_sites"].items()]
+    lines += ["[scene]"] + [f"{k} = {v}" for k, v in DESCRIPTION["scene"].items()]
+    lines += ["[search]", "max_dq = 0.04"]
+    p = tmp_path / "hand.toml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def test_a_toml_described_hand_opens_and_runs(tmp_path):
+    toml = _wuji_toml(tmp_path, DATA / "wuji.json")
+    res = jacctl.run(hand="mjcf", seed=0, duration=5, out=tmp_path / "r",
+                     set={"hand": {"description": str(toml)}})
+    assert res.summary["status"] == "completed", res.summary["reason"]
+    assert res.outcome.info.n == 12
+
+
+def test_mjcf_hand_without_grasp_file_says_how_to_make_one(tmp_path):
+    toml = _wuji_toml(tmp_path, tmp_path / "missing.json")
+    with pytest.raises(jacctl.JacctlError, match="jacctl grasp"):
+        jacctl.run(hand="mjcf", duration=1, out=tmp_path / "r",
+                   set={"hand": {"description": str(toml)}})
+
+
+# ---------------------------------------------------------------------------- slow
+GAP = "issue-3 target not reached yet: some seeds lose the grasp mid-circle (docs/hands.md)"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=GAP, strict=False)
+@pytest.mark.parametrize("seed", [1, 3])
+def test_wuji_writes_a_circle(seed, tmp_path):
+    res = jacctl.run(hand="wuji", task="circle", seed=seed, out=tmp_path / "r")
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["metrics"]["rmse_xyz_mm"] <= 1.0, s["metrics"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=GAP, strict=False)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_orca_sim_writes_a_circle(seed, tmp_path):
+    pytest.importorskip("orca_sim")
+    res = jacctl.run(hand="orca-sim", task="circle", seed=seed, out=tmp_path / "r")
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["metrics"]["mean_xy_mm"] <= 0.5, s["metrics"]
+
+
+def _jacctl(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "jacctl.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+@pytest.mark.slow
+def test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with(tmp_path):
+    toml = _wuji_toml(tmp_path, tmp_path / "made.json")
+    r = _jacctl("grasp", "--hand", "mjcf", "--set", f"hand.description={toml}",
+                "--out", str(tmp_path / "made.json"), "--squeeze", "2")
+    assert (tmp_path / "made.json").exists(), r.stderr
+    dj = json.loads((tmp_path / "made.json").read_text())
+    assert dj["validation"]["hold"]["held"]
+    res = jacctl.run(hand="mjcf", seed=0, duration=20, out=tmp_path / "r",
+                     set={"hand": {"description": str(toml)}})
+    assert res.summary["status"] == "completed", res.summary["reason"]
+
+
+@pytest.mark.slow
+def test_example_hand_package_installs_and_runs(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps",
+                        "-q", str(EXAMPLE)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    try:
+        r = _jacctl("run", "--hand", "example-wuji", "--duration", "10", "--quiet",
+                    "--no-figures", "--out", str(tmp_path / "ex"))
+        assert r.returncode == 0, r.stderr
+        s = json.loads((tmp_path / "ex" / "summary.json").read_text())
+        assert s["status"] == "completed" and s["hand"] == "example-wuji"
+    finally:
+        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-y", "-q",
+                        "jacctl-hand-example"], capture_output=True, timeout=120)
