@@ -53,6 +53,8 @@ class HandInfo:
     q_grip: the grip pose q0 the run starts from and the posture term pulls to, (N,).
     grip_poses: (K, N) grasp-preserving poses for the excitation sweep.
     task_axes: "xy" or "xyz", which tip coordinates the task controls.
+    grip_box: (N,) largest allowed distance of each command from q_grip (rad), or None:
+        a model-free limit that keeps the fingers where the grasp holds.
     """
 
     joints: tuple[str, ...]
@@ -62,6 +64,7 @@ class HandInfo:
     q_grip: np.ndarray
     grip_poses: np.ndarray
     task_axes: str = "xyz"
+    grip_box: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
     @property

@@ -84,9 +84,14 @@ class Outcome:
 
 
 def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float) -> np.ndarray:
-    """Safety layer applied to every command: rate limit, then joint range."""
+    """Safety layer applied to every command: rate limit, then joint range (and the grip
+    box around q_grip, when the hand has one)."""
     step = np.clip(q_next - q_cmd, -info.max_rate * dt, info.max_rate * dt)
-    return np.clip(q_cmd + step, info.lower, info.upper)
+    lower, upper = info.lower, info.upper
+    if info.grip_box is not None:
+        lower = np.maximum(lower, info.q_grip - info.grip_box)
+        upper = np.minimum(upper, info.q_grip + info.grip_box)
+    return np.clip(q_cmd + step, lower, upper)
 
 
 class Loop:

@@ -86,3 +86,19 @@ def test_posture_term_only_acts_in_the_nullspace(J):
     dq = q - q_cmd
     np.testing.assert_allclose(J @ dq, 0.0, atol=1e-12)  # no tip motion
     assert dq @ (-q_cmd) > 0  # and it pulls toward q0 = 0
+
+
+def test_guard_rate_limit_range_and_grip_box():
+    from dataclasses import replace
+
+    from jacctl.loop import guard
+
+    hi = info(n=3, rate=1.0, lower=-0.5, upper=0.5)
+    q = np.zeros(3)
+    out = guard(np.array([1.0, -1.0, 0.001]), q, hi, dt=0.01)
+    np.testing.assert_allclose(out, [0.01, -0.01, 0.001])  # 1 rad/s for 10 ms
+    out = guard(np.array([0.6, -0.6, 0.0]), np.array([0.495, -0.495, 0.0]), hi, dt=1.0)
+    np.testing.assert_allclose(out, [0.5, -0.5, 0.0])  # the joint range
+    boxed = replace(hi, grip_box=np.array([0.1, 0.2, 0.3]))
+    out = guard(np.array([0.4, -0.4, 0.4]), np.zeros(3), boxed, dt=1.0)
+    np.testing.assert_allclose(out, [0.1, -0.2, 0.3])  # the grip box around q_grip = 0
