@@ -68,15 +68,18 @@ def cli():
 @click.option("--file", "svg_file", type=click.Path(dir_okay=False),
               help="drawing to trace (svg task); = --set task.file=")
 @click.option("--path-id", help="which SVG path to draw (svg task); = --set task.path_id=")
+@click.option("--surface", type=click.Choice(["air", "paper"]),
+              help="write in the air or on paper (simulated hands); = --set hand.surface=")
 @click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
 @click.option("--quiet", is_flag=True, help="no progress display")
 def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
-        text, svg_file, path_id, no_figures, quiet):
+        text, svg_file, path_id, surface, no_figures, quiet):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
     overrides = parse_set(sets)
-    for field, value in (("text", text), ("file", svg_file), ("path_id", path_id)):
+    for kind, field, value in (("task", "text", text), ("task", "file", svg_file),
+                               ("task", "path_id", path_id), ("hand", "surface", surface)):
         if value is not None:
-            overrides.setdefault("task", {})[field] = value
+            overrides.setdefault(kind, {})[field] = value
     if seed is not None:
         overrides.setdefault("run", {})["seed"] = seed
     if duration is not None:

@@ -102,6 +102,9 @@ class Hand(ABC):
     def hold(self) -> None:
         """Hold still where the last command left the hand (keeps the grip force)."""
 
+    def on_phase(self, phase: str) -> None:
+        """Told when the loop enters a phase: "excite", "track" (e.g. bring the paper up)."""
+
     def close(self) -> None:
         """Release resources; a hardware hand holds its position and disconnects."""
 

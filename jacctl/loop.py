@@ -152,6 +152,7 @@ class Loop:
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
         tracking = False
         lo = hi = None  # box of tip positions seen during the excitation
+        last_phase = -1
 
         while True:
             m = sensor.read()
@@ -184,6 +185,8 @@ class Loop:
             if tau < t_excite:
                 phase, q_next = 0, info.q_grip
             elif tau < t_track:
+                if last_phase != 1:
+                    hand.on_phase("excite")
                 phase, q_next = 1, sweep(tau - t_excite)
                 lo = x.copy() if lo is None else np.minimum(lo, x)
                 hi = x.copy() if hi is None else np.maximum(hi, x)
@@ -191,6 +194,7 @@ class Loop:
                 phase = 2
                 if not tracking:
                     tracking, t_start = True, m.t
+                    hand.on_phase("track")
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
@@ -200,6 +204,7 @@ class Loop:
                 q_next = self.controller.step(
                     est.J, x[axes], x_ref[axes], xdot_ref[axes], q_cmd, q, dt
                 )
+            last_phase = phase
             q_new = guard(np.asarray(q_next, float), q_cmd, info, dt) if dt > 0 else q_cmd
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)

@@ -223,8 +223,32 @@ def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
     return out
 
 
+def _ink_figure(tr: dict, summary: dict, ink: np.ndarray, out: Path) -> Path:
+    """What the pen left on the paper (``ink.csv``: t, x, y where the tip touched it)."""
+    fig = _figure(6.4, 5.4)
+    ax = fig.add_subplot(1, 1, 1)
+    if len(tr["t"]) >= 2:
+        ref = 1e3 * tr["ref"]
+        ax.plot(ref[:, 0], ref[:, 1], color="0.75", lw=2.4, label="target", zorder=1)
+    if len(ink):
+        xy = 1e3 * ink[:, 1:3]
+        gap = np.diff(ink[:, 0], prepend=ink[0, 0]) > 0.1  # lift-offs break the stroke
+        xy[gap] = np.nan
+        ax.plot(xy[:, 0], xy[:, 1], color="#1a2a6c", lw=1.0, label="ink", zorder=2)
+    else:
+        _empty(ax, "the pen never touched the paper")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.legend(loc="upper right", fontsize=8, frameon=False)
+    ax.set_title(_title(summary) + f"\nink: {len(ink)} contact samples", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
 def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path]:
-    """Write ``path.png``, ``error.png`` (and ``letters.png``) into ``run_dir``.
+    """Write ``path.png``, ``error.png`` (``letters.png``, ``ink.png``) into ``run_dir``.
 
     Returns the files written; none when the folder has no ``steps.csv``.
     """
@@ -243,4 +267,7 @@ def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path
            _error_figure(tr, summary, run_dir / "error.png", window)]
     if summary.get("letters"):
         out.append(_letters_figure(tr, summary, run_dir / "letters.png"))
+    if (run_dir / "ink.csv").is_file():
+        ink = np.loadtxt(run_dir / "ink.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 3)
+        out.append(_ink_figure(tr, summary, ink, run_dir / "ink.png"))
     return out

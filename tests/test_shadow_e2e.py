@@ -73,3 +73,25 @@ def test_frozen_jacobian_stops_learning(tmp_path):
     J = np.column_stack([steps[k] for k in steps if k.startswith("J_")])[track]
     assert np.ptp(J, axis=0).max() == 0.0
     assert res.summary["status"] == "completed"
+
+
+def test_writing_on_paper_leaves_ink_and_keeps_the_accuracy(tmp_path):
+    common = {"hand": {"task": "xy"}}
+    air = jacctl.run(seed=0, duration=45, out=tmp_path / "air", set=common)
+    paper = jacctl.run(seed=0, duration=45, out=tmp_path / "paper",
+                       set={"hand": {"task": "xy", "surface": "paper"}})
+    assert paper.summary["status"] == "completed", paper.summary["reason"]
+    assert not (tmp_path / "air" / "ink.csv").exists()
+    ink = np.loadtxt(tmp_path / "paper" / "ink.csv", delimiter=",", skiprows=1, ndmin=2)
+    steps = load_steps(tmp_path / "paper")
+    t0 = steps["t"][steps["phase"] == 2][0]
+    assert (ink[:, 0] < t0).sum() == 0  # the sheet comes up only for tracking
+    assert (ink[:, 0] >= t0).sum() > 0.9 * (steps["phase"] == 2).sum()  # and stays touching
+    assert (tmp_path / "paper" / "ink.png").stat().st_size > 10_000
+    # the ink lies on the target: every inked point within 0.5 mm of the path
+    ref = np.column_stack([steps["x_ref_x"], steps["x_ref_y"]])[steps["phase"] == 2]
+    d = np.min(np.linalg.norm(ink[:, None, 1:] - ref[None, ::10], axis=2), axis=1)
+    assert np.percentile(d, 99) < 0.5e-3
+    # in-plane accuracy on paper close to the air (the paper: 0.67 vs 0.62 mm)
+    ratio = paper.summary["metrics"]["mean_xy_mm"] / air.summary["metrics"]["mean_xy_mm"]
+    assert ratio < 1.3, ratio

@@ -87,6 +87,8 @@ class MujocoHand(SimulatedHand):
         self.pen_geoms = set(np.flatnonzero(model.geom_bodyid == self.pen_body).tolist())
         self.world_geoms = set(np.flatnonzero(model.geom_bodyid == 0).tolist())
         self.pen_start = self.data.xpos[self.pen_body].copy()
+        self.paper_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "paper")
+        self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
         self._last_contact_t = self.data.time
 
         lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
@@ -126,7 +128,32 @@ class MujocoHand(SimulatedHand):
             mujoco.mj_step(self.model, self.data)
         self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
+    def on_phase(self, phase: str) -> None:
+        """At the start of tracking, bring the paper (if any) up against the tip."""
+        if phase == "track" and self.paper_geom >= 0:
+            body = int(self.model.geom_bodyid[self.paper_geom])
+            tip = self.data.site_xpos[self.tip_id]
+            press = float(getattr(self.config, "paper_press", 0.0))
+            self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
+
+    def _record_ink(self) -> None:
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            pair = {int(c.geom1), int(c.geom2)}
+            if self.paper_geom in pair and pair & self.pen_geoms:
+                tip = d.site_xpos[self.tip_id]
+                self.ink.append((float(d.time), float(tip[0]), float(tip[1])))
+                return
+
+    def close(self) -> None:
+        """Write ``ink.csv`` (where the tip touched the paper) into the run folder."""
+        if self.paper_geom >= 0 and self.run_dir is not None:
+            np.savetxt(self.run_dir / "ink.csv", np.array(self.ink).reshape(-1, 3),
+                       delimiter=",", header="t,x,y", comments="", fmt="%.9g")
+
     def read(self):
+        if self.paper_geom >= 0:
+            self._record_ink()
         return (self.data.actuator_length[self.ids].copy(),
                 self.data.actuator_velocity[self.ids].copy())
 

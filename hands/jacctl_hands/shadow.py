@@ -17,6 +17,7 @@ import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from jacctl import JacctlError, Plugin, hookimpl, param
@@ -38,6 +39,22 @@ def asset_dir() -> Path:
     return path
 
 
+def add_paper(spec, tip, config) -> None:
+    """A compliant sheet under the tip, like the paper's bulged paper (Sec. III-A): a soft
+    contact (a spring of ``paper_stiffness``) absorbs the uncontrolled height drift.
+
+    The sheet is a mocap body kept 2 cm below the tip through grip and excitation and
+    brought up against the tip when tracking starts (MujocoHand.on_phase), as a
+    person, or the paper's arm, sets the pen down after the excitation."""
+    body = spec.worldbody.add_body(name="paper", mocap=True,
+                                   pos=[float(tip[0]), float(tip[1]), float(tip[2]) - 0.02])
+    g = body.add_geom(name="paper", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, 0.0005],
+                      pos=[0, 0, -0.0005], rgba=[0.97, 0.97, 0.94, 1], condim=3,
+                      friction=[config.paper_friction, 0.005, 0.0001])
+    g.solref = [-config.paper_stiffness, -2.0 * np.sqrt(config.paper_stiffness * 0.01)]
+    g.priority = 1  # its friction, not the pen's grip friction, acts at the tip
+
+
 class ShadowHand(MujocoHand):
     """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), 13 joints, pen tripod grip."""
 
@@ -53,6 +70,13 @@ class ShadowHand(MujocoHand):
         push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
         push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
         markers: bool = param(True, "add the ArUco desk board, pen marker and desk camera")
+        surface: str = param("air", "write in the air, or on a compliant sheet of paper",
+                             choices=("air", "paper"))
+        paper_press: float = param(0.003, "how far the sheet is pressed into the tip when "
+                                   "it comes up at the start of tracking (m)", "[0, 0.01]")
+        paper_stiffness: float = param(30.0, "sheet compliance as a spring (N/m)",
+                                       "(0, 1e5]")
+        paper_friction: float = param(0.1, "tip-paper sliding friction", "[0, 2]")
 
     def __init__(self, config: Config = Config()):
         super().__init__(config)
@@ -87,6 +111,9 @@ class ShadowHand(MujocoHand):
                         camera_pos=(tip[0] + 0.05, tip[1] - 0.3, desk_top + 0.33),
                         camera_target=(tip[0], tip[1], desk_top + 0.05),
                         pen_normal=(top - tip) / np.linalg.norm(top - tip))
+        if self.config.surface == "paper":
+            tip, _ = shadow_scene.pen_ends(grasp.qpos, spec)
+            add_paper(spec, tip, self.config)
         return spec.compile(), grasp
 
 
