@@ -164,6 +164,9 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     outcome = Outcome(status="aborted", reason="did not start")
     try:
         outcome = loop_.run()
+    except BaseException as exc:  # the summary says why, then the error goes on to the caller
+        outcome.reason = outcome.reason if outcome.steps else f"did not start: {exc}"
+        raise
     finally:
         if log is not None:
             log.close()

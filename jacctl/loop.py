@@ -150,7 +150,7 @@ class Loop:
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_x = None
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
-        tracking = False
+        tracking, t_start = False, 0.0
         lo = hi = None  # box of tip positions seen during the excitation
         last_phase = -1
 

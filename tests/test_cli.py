@@ -94,3 +94,12 @@ def test_bad_push_force_is_one_line(tmp_path):
     r = jacctl("run", "--set", "hand.push_force=1,2", "--out", str(tmp_path / "r"))
     assert r.returncode == 2 and "hand.push_force=(1.0, 2.0): expected 3 numbers" in r.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_no_camera_is_one_line_before_the_hand_moves(tmp_path):
+    r = jacctl("run", "--sensor", "aruco", "--set", "sensor.source=webcam",
+               "--set", "sensor.device=/dev/video99", "--out", str(tmp_path / "r"))
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1] == "error: no camera attached: /dev/video99 does not exist"
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["status"] == "aborted" and s["steps"] == 0  # nothing ran, the summary says why

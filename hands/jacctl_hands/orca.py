@@ -173,6 +173,11 @@ class OrcaHand(Hand):
 
     default_sensor = "aruco"  # the desk webcam; a real hand has no ground truth
 
+    @staticmethod
+    def recommended(config) -> dict[str, dict]:
+        """The ArUco sensor reads a webcam on this hand (its default source renders a scene)."""
+        return {"sensor.aruco": {"source": "webcam"}}
+
     @dataclass(frozen=True)
     class Config:
         task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))

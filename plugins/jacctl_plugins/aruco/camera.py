@@ -156,7 +156,8 @@ class WebcamSource(CameraSource):
             return int(d)
         return str(d)
 
-    def open(self) -> None:
+    def check_present(self) -> None:
+        """Raise a one-line JacctlError if the device node does not exist (cheap, no open)."""
         dev = self._device()
         if isinstance(dev, int) and os.name == "posix" and Path("/dev").exists() \
                 and not Path(f"/dev/video{dev}").exists():
@@ -164,6 +165,10 @@ class WebcamSource(CameraSource):
                               f"(set sensor.device to a camera index or path)")
         if isinstance(dev, str) and dev.startswith("/dev/") and not Path(dev).exists():
             raise JacctlError(f"no camera attached: {dev} does not exist")
+
+    def open(self) -> None:
+        self.check_present()
+        dev = self._device()
         _quiet_opencv()
         cap = cv2.VideoCapture(dev)
         if not cap.isOpened():

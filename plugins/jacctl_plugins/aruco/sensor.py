@@ -132,6 +132,15 @@ class ArucoSensor(Sensor):
             lay.tip_offset = load_tip_file(c.tip_file)
         return lay
 
+    def check(self, hand) -> None:
+        """Before the hand moves: a webcam must exist, a rendered camera needs a simulation."""
+        c = self.config
+        if c.source == "webcam":
+            WebcamSource(c.device, c.width, c.height, c.rate).check_present()
+        elif not isinstance(hand, SimulatedHand):
+            raise JacctlError("sensor.source=mujoco needs a simulated MuJoCo hand; "
+                              "use sensor.source=webcam on hardware")
+
     def open(self, hand, rng) -> None:
         c = self.config
         self.hand = hand
@@ -264,7 +273,7 @@ class ArucoSensor(Sensor):
         return Measurement(t=t, x=x, valid=True, truth=truth)
 
     def summary(self) -> dict:
-        return self.stats()
+        return self.stats() if hasattr(self, "times") else {}
 
     def stats(self) -> dict:
         """Frame counts and perception time per frame (ms) so far."""
