@@ -14,7 +14,7 @@ import click
 from . import __version__, api
 from .check import check
 from .config import describe, parse_set
-from .errors import JacctlError
+from .errors import ConfigError, JacctlError
 from .metrics import NAMES
 from .plugins import KINDS, PluginManager
 
@@ -45,6 +45,29 @@ class _Progress:
             self.stream.write("\n")
 
 
+def parse_disturb(spec: str) -> dict[str, dict[str, str]]:
+    """``--disturb`` shorthand -> config overrides (hand.push_*, sensor.outliers/dropouts)."""
+    kind, _, rest = spec.partition(":")
+    parts = rest.split(":") if rest else []
+    usage = {"push": "push:T:FX,FY,FZ[:DUR]", "outliers": "outliers:FRACTION[:SIZE_M]",
+             "dropouts": "dropouts:FRACTION"}
+    if kind not in usage:
+        raise ConfigError(f"--disturb {spec!r}: unknown kind {kind!r}; use "
+                          + ", ".join(usage.values()))
+    n_ok = {"push": (2, 3), "outliers": (1, 2), "dropouts": (1, 1)}[kind]
+    if not n_ok[0] <= len(parts) <= n_ok[1]:
+        raise ConfigError(f"--disturb {spec!r}: expected {usage[kind]}")
+    if kind == "push":
+        out = {"push_at": parts[0], "push_force": parts[1]}
+        if len(parts) == 3:
+            out["push_s"] = parts[2]
+        return {"hand": out}
+    if kind == "outliers":
+        return {"sensor": {"outliers": parts[0], **({"outlier_size": parts[1]}
+                                                    if len(parts) == 2 else {})}}
+    return {"sensor": {"dropouts": parts[0]}}
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="jacctl")
 def cli():
@@ -70,10 +93,13 @@ def cli():
 @click.option("--path-id", help="which SVG path to draw (svg task); = --set task.path_id=")
 @click.option("--surface", type=click.Choice(["air", "paper"]),
               help="write in the air or on paper (simulated hands); = --set hand.surface=")
+@click.option("--disturb", "disturbs", multiple=True, metavar="SPEC",
+              help="push:T:FX,FY,FZ[:DUR] (a force on the pen, N, at T s), "
+                   "outliers:FRACTION[:SIZE_M], dropouts:FRACTION (repeatable)")
 @click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
 @click.option("--quiet", is_flag=True, help="no progress display")
 def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
-        text, svg_file, path_id, surface, no_figures, quiet):
+        text, svg_file, path_id, surface, disturbs, no_figures, quiet):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
     overrides = parse_set(sets)
     for kind, field, value in (("task", "text", text), ("task", "file", svg_file),
@@ -84,6 +110,9 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
         overrides.setdefault("run", {})["seed"] = seed
     if duration is not None:
         overrides.setdefault("run", {})["duration"] = duration
+    for spec in disturbs:
+        for kind, values in parse_disturb(spec).items():
+            overrides.setdefault(kind, {}).update(values)
     names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
     pm = PluginManager()
     p = api.plan(names, config_file, overrides, pm)

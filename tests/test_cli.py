@@ -103,3 +103,17 @@ def test_no_camera_is_one_line_before_the_hand_moves(tmp_path):
     assert r.stderr.strip().splitlines()[-1] == "error: no camera attached: /dev/video99 does not exist"
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["status"] == "aborted" and s["steps"] == 0  # nothing ran, the summary says why
+
+
+def test_disturb_shorthand_maps_onto_config_fields():
+    from jacctl.cli import parse_disturb
+
+    assert parse_disturb("push:5:1,0,0") == {"hand": {"push_at": "5", "push_force": "1,0,0"}}
+    assert parse_disturb("push:5:0,2,0:0.2")["hand"]["push_s"] == "0.2"
+    assert parse_disturb("outliers:0.05:0.01") == {
+        "sensor": {"outliers": "0.05", "outlier_size": "0.01"}}
+    assert parse_disturb("dropouts:0.1") == {"sensor": {"dropouts": "0.1"}}
+    with pytest.raises(JacctlError, match="unknown kind 'shove'"):
+        parse_disturb("shove:1")
+    with pytest.raises(JacctlError, match=r"expected push:T:FX,FY,FZ\[:DUR\]"):
+        parse_disturb("push:5")

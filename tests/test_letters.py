@@ -126,3 +126,16 @@ def test_letters_through_the_plugin_manager():
         plugin = pm.get("task", "letters")
         task = plugin.factory(plugin.factory.Config(text="xyz"))
     assert [p.label for p in task.trajectory.pieces if p.draw] == ["0:X", "1:Y", "2:Z"]
+
+
+def test_repeat_writes_the_text_several_times_in_one_run():
+    import numpy as np
+
+    from jacctl_tasks.letters import LettersTask
+
+    reach = np.array([[-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]])
+    once, thrice = (LettersTask(LettersTask.Config(text="ab", repeat=k)) for k in (1, 3))
+    for t in (once, thrice):
+        t.reset(np.zeros(3), reach)
+    assert [ch for _, ch in thrice.letters] == ["A", "B"] * 3
+    assert thrice.duration > 2.5 * once.duration

@@ -190,6 +190,8 @@ class LettersTask(PathTask):
                             choices=("auto", "line", "inplace"))
         degraded_mm: float = param(1.0, "a letter whose mean in-plane error exceeds this (mm) "
                                    "is reported degraded", "(0, inf)")
+        repeat: int = param(1, "write the text this many times in one run (long runs)",
+                            "[1, 10000]")
 
     def __init__(self, config: Config = Config()):
         bad = sorted({ch for ch in config.text if not (ch == " " or ch.upper() in GLYPHS)})
@@ -200,14 +202,15 @@ class LettersTask(PathTask):
             )
         if not config.text.strip():
             raise JacctlError("task.text is empty: give at least one letter")
-        self.letters = [(i, ch.upper()) for i, ch in enumerate(config.text) if ch != " "]
+        self.text = " ".join([config.text] * config.repeat)
+        self.letters = [(i, ch.upper()) for i, ch in enumerate(self.text) if ch != " "]
         super().__init__(config)
 
     def drawing(self, together: bool | None = None) -> Drawing:
         c = self.config
         together = c.layout != "inplace" if together is None else together
         groups, x = [], 0.0
-        for i, ch in enumerate(c.text):
+        for i, ch in enumerate(self.text):
             if ch == " ":
                 x += (0.6 + c.spacing) * c.height
                 continue
