@@ -10,6 +10,7 @@ import signal
 import sys
 
 import click
+import numpy as np
 
 from . import __version__, api
 from .check import check
@@ -24,11 +25,14 @@ class _Progress:
 
     def __init__(self, stream):
         self.stream, self.last, self.tty = stream, -1.0, stream.isatty()
+        self.pending: tuple | None = None  # the latest state, drawn at close if skipped
 
     def __call__(self, t: float, total: float, phase: str, err_mm: float) -> None:
         step = 0.2 if self.tty else 10.0
+        self.pending = (t, total, phase, err_mm)
         if t - self.last < step and t < total:
             return
+        self.pending = None
         self.last = t
         frac = min(t / total, 1.0) if total > 0 else 1.0
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
@@ -41,6 +45,9 @@ class _Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        if self.pending is not None:  # the final state, so the bar ends where the run did
+            self.last = -np.inf
+            self(*self.pending)
         if self.tty and self.last >= 0:
             self.stream.write("\n")
 

@@ -193,7 +193,7 @@ def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
     n = len(letters)
     cols = min(n, 7)
     rows = -(-n // cols)
-    fig = _figure(1.55 * cols + 0.4, 1.75 * rows + 0.5)
+    fig = _figure(max(1.55 * cols + 0.4, 4.8), 1.75 * rows + 0.5)  # wide enough for the title
     t, ref, x = tr["t"], 1e3 * tr["ref"], 1e3 * tr["x"]
     vmax = max(float(t[-1]), 1e-9) if len(t) else 1.0
     for i, let in enumerate(letters):
