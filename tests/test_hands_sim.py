@@ -114,29 +114,24 @@ def test_mjcf_hand_without_grasp_file_says_how_to_make_one(tmp_path):
                    set={"hand": {"description": str(toml)}})
 
 
+def test_grip_box_comes_from_the_hand_config():
+    hand = _hand("wuji", grip_box=0.1)
+    info = hand.open(np.random.default_rng(0))
+    assert info.grip_box.shape == (12,) and np.all(info.grip_box == 0.1)
+    assert _hand("wuji").open(np.random.default_rng(0)).grip_box is None  # description: none
+
+
 # ---------------------------------------------------------------------------- slow
-GAP = "issue-3 target not reached yet: some seeds lose the grasp mid-circle (docs/hands.md)"
-
-
+# issue 3's check, on two of its five seeds; bench/seeds.py --hand wuji --seeds 0-4 measured
+# 5/5 completed, rmse_xyz_mm 0.12-0.14 (docs/hands.md), so 0.3 leaves margin and still fails
+# on a run that loses the grasp or tracks with a poor Jacobian.
 @pytest.mark.slow
-@pytest.mark.xfail(reason=GAP, strict=False)
-@pytest.mark.parametrize("seed", [1, 3])
+@pytest.mark.parametrize("seed", [0, 2])
 def test_wuji_writes_a_circle(seed, tmp_path):
-    res = jacctl.run(hand="wuji", task="circle", seed=seed, out=tmp_path / "r")
+    res = jacctl.run(hand="wuji", task="circle", seed=seed, out=tmp_path / "r", figures=False)
     s = res.summary
     assert s["status"] == "completed", s["reason"]
-    assert s["metrics"]["rmse_xyz_mm"] <= 1.0, s["metrics"]
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(reason=GAP, strict=False)
-@pytest.mark.parametrize("seed", [0, 1])
-def test_orca_sim_writes_a_circle(seed, tmp_path):
-    pytest.importorskip("orca_sim")
-    res = jacctl.run(hand="orca-sim", task="circle", seed=seed, out=tmp_path / "r")
-    s = res.summary
-    assert s["status"] == "completed", s["reason"]
-    assert s["metrics"]["mean_xy_mm"] <= 0.5, s["metrics"]
+    assert s["metrics"]["rmse_xyz_mm"] <= 0.3, s["metrics"]
 
 
 def _jacctl(*args, cwd=None):

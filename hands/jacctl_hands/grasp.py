@@ -85,6 +85,8 @@ class HandDescription:
     scene: overrides of :data:`DEFAULT_SCENE` used by the search (pen size, kp_scale, ...).
     search: overrides of the search parameters (squeeze, tilt_deg, ik_starts, ...).
     gains: what ``recommended()`` returns (``{"controller.damped-pinv": {...}}``).
+    grip_box: largest distance of any command from the grip (rad) the online loop allows
+        (:attr:`jacctl.HandInfo.grip_box`); 0 = none.
     """
 
     name: str
@@ -102,6 +104,7 @@ class HandDescription:
     scene: dict = field(default_factory=dict)
     search: dict = field(default_factory=dict)
     gains: dict = field(default_factory=dict)
+    grip_box: float = 0.0      # largest command distance from the grip (rad); 0 = none
     base: str = ""             # folder relative paths are resolved against
 
     @classmethod

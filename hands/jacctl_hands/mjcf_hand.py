@@ -29,17 +29,25 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from jacctl import JacctlError, Plugin, hookimpl, param
 
 from .grasp import HandDescription, Scene, grasp_command
 from .mujoco_hand import Grasp, MujocoHand
 
-#: gains used when a description gives none (SI units; eps relative to J J^T)
+#: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
+#: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
+#: of the excitation's command increments (see docs/hands.md, wuji)
 DEFAULT_GAINS = {
-    "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+    "estimator.rls": {"r": 0.01, "p_init": 0.01, "p_floor": 0.01, "forgetting": 0.999},
     "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
     "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
 }
+
+
+GRIP_BOX_HELP = ("largest distance of any command from the grip (rad); "
+                 "-1 = the description's, 0 = no box")
 
 
 class DescribedHand(MujocoHand):
@@ -88,6 +96,10 @@ class DescribedHand(MujocoHand):
         desc = self.description()
         if desc.joints:
             info = dataclasses.replace(info, joints=tuple(desc.joints))
+        box = getattr(self.config, "grip_box", -1.0)
+        box = desc.grip_box if box is None or box < 0 else box
+        if box:
+            info = dataclasses.replace(info, grip_box=np.full(info.n, float(box)))
         self.info = info
         return info
 
@@ -103,6 +115,7 @@ class MjcfHand(DescribedHand):
         max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
         start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
                                    "[0, 0.05]")
+        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
         if not config.description:

@@ -21,7 +21,7 @@ from pathlib import Path
 from jacctl import Plugin, hookimpl, param
 
 from .grasp import HandDescription
-from .mjcf_hand import DescribedHand
+from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
 
 DATA = Path(__file__).parent / "data" / "orca-sim.json"
 
@@ -70,6 +70,7 @@ class OrcaSimHand(DescribedHand):
         max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
         start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
                                    "[0, 0.05]")
+        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
         self.config = config

@@ -17,7 +17,7 @@ from pathlib import Path
 from jacctl import Plugin, hookimpl, param
 
 from .grasp import HandDescription
-from .mjcf_hand import DescribedHand
+from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
 
 DATA = Path(__file__).parent / "data" / "wuji.json"
 JOINTS = ("thumb_cmc_flex", "thumb_cmc_abd", "thumb_mcp", "thumb_ip",
@@ -40,7 +40,11 @@ DESCRIPTION = dict(
     scene=dict(pen_radius=0.006, pen_length=0.13, tip_offset=0.08, kp_scale=10.0),
     search=dict(max_dq=0.04, squeeze=(2.0, 1.0)),
     gains={
-        "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
+        # p_floor = p_init: a constant diagonal gain (normalised LMS). With the paper's
+        # shrinking diagonal p the 12 correlated joints get uneven gains, the learned J
+        # leaves the excited subspace (row cosine to the true J 0.3-0.7) and 3 of 5
+        # seeds drive the fingers to where the pen slips; constant p: 10/10 complete.
+        "estimator.rls": {"r": 0.01, "p_init": 0.01, "p_floor": 0.01, "forgetting": 0.999},
         "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
         "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
     },
@@ -59,6 +63,7 @@ class WujiHand(DescribedHand):
         max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
         start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
                                    "[0, 0.05]")
+        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
         self.config = config
