@@ -34,7 +34,7 @@ import numpy as np
 from jacctl import JacctlError, Plugin, hookimpl, param
 
 from .grasp import HandDescription, Scene, grasp_command
-from .mujoco_hand import Grasp, MujocoHand
+from .mujoco_hand import Grasp, MujocoHand, MujocoHandConfig
 
 #: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
 #: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
@@ -108,13 +108,10 @@ class MjcfHand(DescribedHand):
     """Any MuJoCo/URDF hand described by a TOML file (model, actuators, fingertips, pen)."""
 
     @dataclass(frozen=True)
-    class Config:
+    class Config(MujocoHandConfig):
         description: str = param("", "TOML hand description file")
         task: str = param("", "task axes; empty = the description's", choices=("", "xy", "xyz"))
         grasp: str = param("", "grasp file (JSON); empty = the description's")
-        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                                   "[0, 0.05]")
         grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
@@ -123,7 +120,7 @@ class MjcfHand(DescribedHand):
         desc = HandDescription.from_toml(config.description)
         if not config.task:
             config = dataclasses.replace(config, task=desc.task)
-        self.config = config
+        super().__init__(config)
 
     @classmethod
     def description_for(cls, config) -> HandDescription:

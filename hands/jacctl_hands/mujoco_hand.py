@@ -18,8 +18,23 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand
+from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl.metrics import recovery
+
+
+@dataclass(frozen=True)
+class MujocoHandConfig:
+    """Fields every MuJoCo hand has; a hand's ``Config`` subclasses this and adds its own."""
+
+    task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+    grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
+    max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
+    start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
+                               "[0, 0.05]")
+    push_at: float = param(-1.0, "push the pen at this simulated time (s); -1 = never",
+                           "[-1, inf)")
+    push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
+    push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
 
 
 @dataclass(frozen=True)

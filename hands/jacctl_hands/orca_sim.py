@@ -22,6 +22,7 @@ from jacctl import Plugin, hookimpl, param
 
 from .grasp import HandDescription
 from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
+from .mujoco_hand import MujocoHandConfig
 
 DATA = Path(__file__).parent / "data" / "orca-sim.json"
 
@@ -64,16 +65,12 @@ class OrcaSimHand(DescribedHand):
     plugin_name = "orca-sim"
 
     @dataclass(frozen=True)
-    class Config:
+    class Config(MujocoHandConfig):
         task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
-        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
-        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                                   "[0, 0.05]")
         grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
-        self.config = config
+        super().__init__(config)
         self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without orca-sim
 
     @classmethod

@@ -22,7 +22,7 @@ import numpy as np
 
 from jacctl import JacctlError, Plugin, hookimpl, param
 
-from .mujoco_hand import Grasp, MujocoHand
+from .mujoco_hand import Grasp, MujocoHand, MujocoHandConfig
 
 DATA = Path(__file__).parent / "data" / "shadow.json"
 INSTALL_HINT = "pip install 'jacctl[shadow]'"
@@ -59,16 +59,7 @@ class ShadowHand(MujocoHand):
     """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), 13 joints, pen tripod grip."""
 
     @dataclass(frozen=True)
-    class Config:
-        task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
-        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
-        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                                   "[0, 0.05]")
-        push_at: float = param(-1.0, "push the pen at this simulated time (s); -1 = never",
-                               "[-1, inf)")
-        push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
-        push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
+    class Config(MujocoHandConfig):
         markers: bool = param(True, "add the ArUco desk board, pen marker and desk camera")
         surface: str = param("air", "write in the air, or on a compliant sheet of paper",
                              choices=("air", "paper"))

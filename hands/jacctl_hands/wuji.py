@@ -18,6 +18,7 @@ from jacctl import Plugin, hookimpl, param
 
 from .grasp import HandDescription
 from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
+from .mujoco_hand import MujocoHandConfig
 
 DATA = Path(__file__).parent / "data" / "wuji.json"
 JOINTS = ("thumb_cmc_flex", "thumb_cmc_abd", "thumb_mcp", "thumb_ip",
@@ -57,16 +58,11 @@ class WujiHand(DescribedHand):
     plugin_name = "wuji"
 
     @dataclass(frozen=True)
-    class Config:
-        task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
-        grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
-        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                                   "[0, 0.05]")
+    class Config(MujocoHandConfig):
         grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
-        self.config = config
+        super().__init__(config)
         self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without aiowuji
 
     @classmethod
