@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
+from jacctl_hands.grasp import _mat, _quat  # quaternion <-> matrix, shared helpers
 from jacctl_hands.shadow_scene import (CONTROLLED, DEFAULT_SCENE, build_spec,
                                        controlled_ids)
 
@@ -55,18 +56,6 @@ PEN_CONTACT_GEOMS = ("robot0:C_ffdistal", "robot0:C_mfdistal", "robot0:C_thdista
 
 def _jid(m, n):
     return m.joint("robot0:" + n)
-
-
-def _quat(M):
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(M, float).flatten())
-    return q
-
-
-def _mat(q):
-    M = np.zeros(9)
-    mujoco.mju_quat2Mat(M, np.asarray(q, float))
-    return M.reshape(3, 3)
 
 
 # ----------------------------------------------------------------------------
