@@ -144,8 +144,10 @@ class HandDescription:
             mod, _, rel = p[4:].partition("/")
             spec = importlib.util.find_spec(mod)
             if spec is None or not spec.submodule_search_locations:
+                extra = {"aiowuji": "wuji", "orca_sim": "orca"}.get(mod)
+                how = f"pip install 'jacctl[{extra}]'" if extra else f"pip install {mod}"
                 raise JacctlError(f"hand {self.name!r} needs the package {mod!r} "
-                                  f"(its model file {rel}); install it")
+                                  f"for its model file {rel}: {how}")
             path = Path(list(spec.submodule_search_locations)[0]) / rel
         else:
             path = Path(p)
