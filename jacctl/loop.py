@@ -45,7 +45,8 @@ class RunConfig:
     excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
     duration: float = param(0.0, "tracking time (s); 0 = the task's own duration", "[0, inf)")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
-    diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)", "(0, inf)")
+    diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
+                             "(0, inf)")
     stale_periods: int = param(5, "sensor periods without a valid update before abort", "[1, inf)")
     freeze_after: float = param(
         -1.0, "stop updating J this long into tracking (s); -1 = never (the paper's ablation)",

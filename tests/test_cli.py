@@ -100,7 +100,8 @@ def test_no_camera_is_one_line_before_the_hand_moves(tmp_path):
     r = jacctl("run", "--sensor", "aruco", "--set", "sensor.source=webcam",
                "--set", "sensor.device=/dev/video99", "--out", str(tmp_path / "r"))
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines()[-1] == "error: no camera attached: /dev/video99 does not exist"
+    last = r.stderr.strip().splitlines()[-1]
+    assert last == "error: no camera attached: /dev/video99 does not exist"
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["status"] == "aborted" and s["steps"] == 0  # nothing ran, the summary says why
 

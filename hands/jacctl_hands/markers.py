@@ -170,7 +170,8 @@ def add_markers(
         )
         face = centre + [0, 0, thickness]
         h = desk_marker_size / 2
-        corners = [face + h * (sx * ex + sy * ey) for sx, sy in [(-1, 1), (1, 1), (1, -1), (-1, -1)]]
+        signs = [(-1, 1), (1, 1), (1, -1), (-1, -1)]
+        corners = [face + h * (sx * ex + sy * ey) for sx, sy in signs]
         desk.append({"id": int(mid), "size": desk_marker_size,
                      "corners": np.array(corners).round(9).tolist()})
 

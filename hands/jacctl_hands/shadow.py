@@ -32,7 +32,9 @@ def asset_dir() -> Path:
     """The Shadow Hand asset folder of gymnasium-robotics, located without importing it."""
     spec = importlib.util.find_spec("gymnasium_robotics")
     if spec is None or spec.origin is None:
-        raise JacctlError(f"the shadow hand needs the gymnasium-robotics model files: {INSTALL_HINT}")
+        raise JacctlError(
+            f"the shadow hand needs the gymnasium-robotics model files: {INSTALL_HINT}"
+        )
     path = Path(spec.origin).parent / "envs" / "assets" / "hand"
     if not (path / "manipulate_pen.xml").exists():
         raise JacctlError(f"gymnasium-robotics has no Shadow Hand assets at {path}: {INSTALL_HINT}")

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from jacctl_hands.grasp import _mat, _quat  # quaternion <-> matrix, shared helpers
+from jacctl_hands.grasp import _quat  # matrix -> quaternion, shared helper
 from jacctl_hands.shadow_scene import (CONTROLLED, DEFAULT_SCENE, build_spec,
                                        controlled_ids)
 

@@ -5,7 +5,8 @@ simulated time, delivers each sample ``latency`` s after its capture (the
 measurement keeps its capture time), and adds zero-mean Gaussian noise of
 ``noise`` m per axis. For fault tests it can drop a fraction of updates
 (``dropouts``: delivered as invalid) and add gross errors to a fraction
-(``outliers``, uniform +-``outlier_size`` per axis). Reading it advances the simulation: the sensor is the clock.
+(``outliers``, uniform +-``outlier_size`` per axis). Reading it advances the
+simulation: the sensor is the clock.
 """
 
 from __future__ import annotations

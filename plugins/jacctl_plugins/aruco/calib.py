@@ -277,7 +277,8 @@ def write_page(page: np.ndarray, path: str | Path, dpi: int) -> None:
         out += f"xref\n0 {len(objs) + 1}\n0000000000 65535 f \n".encode()
         for off in offsets:
             out += f"{off:010d} 00000 n \n".encode()
-        out += f"trailer\n<< /Size {len(objs) + 1} /Root 1 0 R >>\nstartxref\n{xref}\n%%EOF\n".encode()
+        out += (f"trailer\n<< /Size {len(objs) + 1} /Root 1 0 R >>\n"
+                f"startxref\n{xref}\n%%EOF\n").encode()
         path.write_bytes(bytes(out))
         return
     ok, buf = cv2.imencode(path.suffix or ".png", page)
