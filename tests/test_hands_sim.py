@@ -134,6 +134,19 @@ def test_wuji_writes_a_circle(seed, tmp_path):
     assert s["metrics"]["rmse_xyz_mm"] <= 0.3, s["metrics"]
 
 
+# issue 3's check for orca-sim, on two of its five seeds; bench/seeds.py --hand orca-sim
+# --seeds 0-4 measured 5/5 completed, mean_xy_mm 0.07-0.19 (docs/hands.md); 0.4 leaves margin
+# below the 0.5 target and still fails on a run that loses the pen (mean_xy 0.7-3 mm then).
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 3])
+def test_orca_sim_writes_a_circle(seed, tmp_path):
+    pytest.importorskip("orca_sim", reason="orca-sim not installed")
+    res = jacctl.run(hand="orca-sim", task="circle", seed=seed, out=tmp_path / "r", figures=False)
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["metrics"]["mean_xy_mm"] <= 0.4, s["metrics"]
+
+
 def _jacctl(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "jacctl.cli", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=300)

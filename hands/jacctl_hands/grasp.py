@@ -435,7 +435,6 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
     lo = m.jnt_range[joints, 0].copy()
     hi = m.jnt_range[joints, 1].copy()
     R = float(S.sc["pen_radius"])
-    L = float(S.sc["pen_length"])
     ctrl0 = S.default_ctrl()
     base_q = m.qpos0.copy()
     for a in range(m.nu):  # held joints at their held command
@@ -485,7 +484,8 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
                 r.append([300 * max(0.0, finger_gap - abs(s[i] - s[k]))])
         r.append(0.05 * (q - qmid))
         a = (q - lo) / (hi - lo)
-        r.append(5 * (np.where(a < margin, margin - a, 0) + np.where(a > 1 - margin, a - 1 + margin, 0)))
+        r.append(5 * (np.where(a < margin, margin - a, 0)
+                      + np.where(a > 1 - margin, a - 1 + margin, 0)))
         if collide:
             pen_pen = []
             for g in S.other_geoms:
@@ -526,7 +526,8 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
     # the tip end: the one pointing away from the hand's root (the wrist above the paper)
     tip_dir = u if (c - root_pos) @ u >= 0 else -u
     qpos = d.qpos.copy()
-    return dict(qpos=qpos, joints=joints, grip=c, tip_dir=tip_dir, cost=float(best.cost), fun=best.fun,
+    return dict(qpos=qpos, joints=joints, grip=c, tip_dir=tip_dir, cost=float(best.cost),
+                fun=best.fun,
                 root=root_pos, finger_dir=fingers_pos - root_pos)
 
 
@@ -554,11 +555,11 @@ def mount_for(ik: dict, tip_offset: float, tip_gap: float, tilt_deg: float = 0.0
 
 def _transform_qpos(S: Scene, qpos_hand, ik, pos, quat, tip_offset):
     """Hand joints from the IK; the pen placed in the mounted frame."""
+    L = float(S.sc["pen_length"])
     Rm = _mat(quat)
     qpos = np.asarray(qpos_hand, float).copy()
     t = Rm @ ik["tip_dir"]
     grip = pos + Rm @ ik["grip"]
-    L = float(S.sc["pen_length"])
     center = grip + t * (tip_offset - L / 2)
     qpos[S.pen_qadr:S.pen_qadr + 7] = S.pen_qpos(center, t)
     return qpos
@@ -765,7 +766,33 @@ def circle_test(S: Scene, dj: dict, radius=0.005, omega=0.2, duration=60.0, gain
 # the pipeline
 # ----------------------------------------------------------------------------
 SEARCH = dict(squeeze=(1.0, 2.0, 0.5), tilt_deg=0.0, tip_gap=0.006, ik_starts=6, ik_seeds=(0, 1),
-              amplitude=0.003, delta=0.01, max_dq=0.05)
+              amplitude=0.003, delta=0.01, max_dq=0.05, yaw_deg=0.0)
+
+
+def yaw_grasp(desc: HandDescription, dj: dict, yaw_deg: float) -> dict:
+    """The same settled grasp turned by ``yaw_deg`` about the vertical through the origin.
+
+    Gravity is vertical, so the grasp is unchanged; only the direction the task's path
+    runs relative to the hand changes (orca-sim writes only when its circle runs along
+    the fingers' easy directions). Mount, pen pose and the stored Jacobian turn together.
+    """
+    if not yaw_deg:
+        return dj
+    dj = json.loads(json.dumps(dj))
+    a = np.radians(yaw_deg)
+    qz = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
+    Rz = _mat(qz)
+    sc = dj["scene"]
+    sc["mount_pos"] = (Rz @ np.asarray(sc["mount_pos"], float)).tolist()
+    sc["mount_quat"] = _mulq(qz, sc["mount_quat"]).tolist()
+    q, i = np.asarray(dj["qpos"], float), Scene(desc, sc).pen_qadr
+    q[i:i + 3] = Rz @ q[i:i + 3]
+    q[i + 3:i + 7] = _mulq(qz, q[i + 3:i + 7])
+    dj["qpos"] = q.tolist()
+    dj["command_jacobian_mm_per_rad"] = (Rz @ np.asarray(dj["command_jacobian_mm_per_rad"])
+                                         ).round(3).tolist()
+    sc["yaw_deg"] = float(yaw_deg)
+    return dj
 
 
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:
@@ -804,7 +831,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
                       scene=dict(S.sc, desk_top=0.0, squeeze_N=float(squeeze)))
             Sk = Scene(desc, dj["scene"])
             rep = validate(Sk, dj)
-            score = len(rep["failed"]) + sum(s["steps_without_full_grip"] for s in rep["sweep"]) / 1e3
+            lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
+            score = len(rep["failed"]) + lost / 1e3
             log(f"    squeeze {squeeze} N: J singular values {np.round(sv, 4).tolist()} m/rad, "
                 f"failed {rep['failed'] or 'nothing'}")
             dj["validation"] = rep
@@ -817,8 +845,9 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             break
     if best is None:
         raise JacctlError(f"hand {desc.name!r}: no grasp held the pen after settling")
-    best[1]["search_wall_s"] = round(time.time() - t0, 1)
-    return best[1]
+    out = yaw_grasp(desc, best[1], float(p["yaw_deg"]))
+    out["search_wall_s"] = round(time.time() - t0, 1)
+    return out
 
 
 def revalidate(desc: HandDescription, path: str | Path, quick: bool = True) -> dict:
@@ -847,8 +876,10 @@ def _make_command():
     import click
 
     @click.command("grasp")
-    @click.option("--hand", required=True, help="a MuJoCo hand plugin (wuji, orca-sim, mjcf, shadow, ...)")
-    @click.option("--out", required=True, type=click.Path(dir_okay=False), help="grasp file to write")
+    @click.option("--hand", required=True,
+                  help="a MuJoCo hand plugin (wuji, orca-sim, mjcf, shadow, ...)")
+    @click.option("--out", required=True, type=click.Path(dir_okay=False),
+                  help="grasp file to write")
     @click.option("--set", "sets", multiple=True, metavar="hand.FIELD=VALUE",
                   help="hand config, e.g. --set hand.description=myhand.toml")
     @click.option("--squeeze", type=float, multiple=True, help="squeeze forces to try (N)")

@@ -49,12 +49,18 @@ DESCRIPTION = dict(
           "right_pinky_mcp_actuator": 1.2, "right_pinky_pip_actuator": 1.2},
     task="xy",
     grasp=str(DATA),
-    scene=dict(pen_radius=0.006, pen_length=0.13, tip_offset=0.08, kp_scale=10.0),
-    search=dict(max_dq=0.02),
+    # the paper's ORCA held the pen in a sleeve ~4x its diameter: a 15 mm radius pen rolls
+    # and translates under finger motion (6 mm: stick-slip, y not controllable); tip 12 cm
+    # from the grip for reach. The grasp is turned 90 deg about the vertical (search
+    # yaw_deg), so the circle runs where the fingers reach; `jacctl grasp --hand orca-sim`
+    # reproduces data/orca-sim.json exactly.
+    scene=dict(pen_radius=0.015, pen_length=0.18, tip_offset=0.12, kp_scale=10.0),
+    search=dict(max_dq=0.02, yaw_deg=90.0),
     gains={
         "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
         "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
-        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
+        # k_pb 3: 5/5 seeds (0.5: 1/5, 2 and 5: 4/5, 10: 0/5)
+        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 3.0},
     },
 )
 
