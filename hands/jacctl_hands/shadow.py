@@ -83,14 +83,16 @@ class ShadowHand(MujocoHand):
         of ~1e-3 rad at 50 Hz); the damping eps is relative to J J^T, whose singular
         values here are ~(0.2, 0.15, 0.016) m/rad, so 1e-4 damps only the weakest one.
         """
-        # xyz: p_init = p_floor, a constant diagonal gain. The paper's shrinking p (0.1 ->
-        # 0.01) diverged on 2 of 4 seeds at 50 um sensor noise; constant p: 5/5 up to 100 um
-        # and a tighter spread at 20 um (RMSE 0.030-0.042 mm over 10 seeds). xy: the paper's
-        # shrinking p; with constant p the uncontrolled height drifted 5 mm and lifted the
-        # pen off the paper.
-        p_init = 0.01 if config.task == "xyz" else 0.1
+        # xyz: p_init = p_floor = 0.03, a constant diagonal gain. The paper's shrinking p
+        # (0.1 -> 0.01) diverged on 2 of 4 seeds at 50 um sensor noise; constant 0.03
+        # completes 4/4 there, with a tighter spread at 20 um; constant 0.01 learned too
+        # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
+        # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
+        # 5 mm and lifted the pen off the paper.
+        p_init, p_floor = (0.03, 0.03) if config.task == "xyz" else (0.1, 0.01)
         return {
-            "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": 0.01, "forgetting": 0.999},
+            "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": p_floor,
+                              "forgetting": 0.999},
             "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
             "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
         }
