@@ -46,8 +46,12 @@ DEFAULT_GAINS = {
 }
 
 
-GRIP_BOX_HELP = ("largest distance of any command from the grip (rad); "
-                 "-1 = the description's, 0 = no box")
+@dataclass(frozen=True)
+class DescribedHandConfig(MujocoHandConfig):
+    """The MuJoCo hand fields plus the grip box of a described hand."""
+
+    grip_box: float = param(-1.0, "largest distance of any command from the grip (rad); "
+                                  "-1 = the description's, 0 = no box", "[-1, 10]")
 
 
 class DescribedHand(MujocoHand):
@@ -104,15 +108,29 @@ class DescribedHand(MujocoHand):
         return info
 
 
+class PackagedHand(DescribedHand):
+    """A described hand whose description ships with jacctl (class attribute ``DESCRIPTION``:
+    a :class:`HandDescription` dict whose model comes from a PyPI package)."""
+
+    DESCRIPTION: dict = {}
+
+    def __init__(self, config):
+        super().__init__(config)
+        self.description_for(config).resolve(self.DESCRIPTION["model"])  # fail early: no package
+
+    @classmethod
+    def description_for(cls, config) -> HandDescription:
+        return HandDescription.from_dict(dict(cls.DESCRIPTION, task=config.task))
+
+
 class MjcfHand(DescribedHand):
     """Any MuJoCo/URDF hand described by a TOML file (model, actuators, fingertips, pen)."""
 
     @dataclass(frozen=True)
-    class Config(MujocoHandConfig):
+    class Config(DescribedHandConfig):
         description: str = param("", "TOML hand description file")
         task: str = param("", "task axes; empty = the description's", choices=("", "xy", "xyz"))
         grasp: str = param("", "grasp file (JSON); empty = the description's")
-        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
 
     def __init__(self, config: Config = Config()):
         if not config.description:

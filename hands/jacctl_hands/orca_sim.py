@@ -20,9 +20,7 @@ from pathlib import Path
 
 from jacctl import Plugin, hookimpl, param
 
-from .grasp import HandDescription
-from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
-from .mujoco_hand import MujocoHandConfig
+from .mjcf_hand import DescribedHandConfig, PackagedHand
 
 DATA = Path(__file__).parent / "data" / "orca-sim.json"
 
@@ -65,23 +63,16 @@ DESCRIPTION = dict(
 )
 
 
-class OrcaSimHand(DescribedHand):
+class OrcaSimHand(PackagedHand):
     """ORCA hand (MuJoCo, orca-sim's model), the paper's 10 joints, pen tripod grip."""
 
     plugin_name = "orca-sim"
 
+    DESCRIPTION = DESCRIPTION
+
     @dataclass(frozen=True)
-    class Config(MujocoHandConfig):
+    class Config(DescribedHandConfig):
         task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
-        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
-
-    def __init__(self, config: Config = Config()):
-        super().__init__(config)
-        self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without orca-sim
-
-    @classmethod
-    def description_for(cls, config) -> HandDescription:
-        return HandDescription.from_dict(dict(DESCRIPTION, task=config.task))
 
 
 @hookimpl

@@ -11,14 +11,11 @@ middle mcp_flex, mcp_abd, pip, dip. Ring and little fingers hold a curled pose. 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from jacctl import Plugin, hookimpl, param
+from jacctl import Plugin, hookimpl
 
-from .grasp import HandDescription
-from .mjcf_hand import GRIP_BOX_HELP, DescribedHand
-from .mujoco_hand import MujocoHandConfig
+from .mjcf_hand import DescribedHandConfig, PackagedHand
 
 DATA = Path(__file__).parent / "data" / "wuji.json"
 JOINTS = ("thumb_cmc_flex", "thumb_cmc_abd", "thumb_mcp", "thumb_ip",
@@ -52,22 +49,14 @@ DESCRIPTION = dict(
 )
 
 
-class WujiHand(DescribedHand):
+class WujiHand(PackagedHand):
     """Wuji Hand 2 (MuJoCo, aiowuji's model), 12 joints, pen tripod grip, no wrist."""
 
     plugin_name = "wuji"
 
-    @dataclass(frozen=True)
-    class Config(MujocoHandConfig):
-        grip_box: float = param(-1.0, GRIP_BOX_HELP, "[-1, 10]")
+    DESCRIPTION = DESCRIPTION
 
-    def __init__(self, config: Config = Config()):
-        super().__init__(config)
-        self.description_for(config).resolve(DESCRIPTION["model"])  # fail early without aiowuji
-
-    @classmethod
-    def description_for(cls, config) -> HandDescription:
-        return HandDescription.from_dict(dict(DESCRIPTION, task=config.task))
+    Config = DescribedHandConfig
 
 
 @hookimpl
