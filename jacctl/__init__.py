@@ -16,7 +16,7 @@ __version__ = "0.1.0"
 from .config import param  # noqa: E402
 from .errors import ConfigError, JacctlError, PluginError  # noqa: E402
 from .interfaces import (  # noqa: E402
-    Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task,
+    Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task, Timing,
 )
 from .loop import Loop, RunConfig  # noqa: E402
 from .plugins import Plugin, PluginManager, hookimpl  # noqa: E402
@@ -25,5 +25,5 @@ from .api import plan, run  # noqa: E402
 __all__ = [
     "Controller", "ConfigError", "Estimator", "Hand", "HandInfo", "JacctlError", "Loop",
     "Measurement", "Plugin", "PluginError", "PluginManager", "RunConfig", "Sensor",
-    "SimulatedHand", "Task", "hookimpl", "param", "plan", "run",
+    "SimulatedHand", "Task", "Timing", "hookimpl", "param", "plan", "run",
 ]

@@ -19,6 +19,7 @@ an ink image); it stays None outside a run.
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +31,9 @@ import numpy as np
 class Measurement:
     """One pen-tip observation.
 
-    t: capture time of the observation (s), on the sensor's clock.
+    t: capture time of the observation (s), on the sensor's clock (:meth:`Sensor.now`):
+        when the image was exposed, not when it reached the loop. The loop measures
+        every measurement's age as ``sensor.now() - t`` when it acts on it.
     x: pen tip in the paper frame (m), shape (3,). Meaningless when ``valid`` is False.
     valid: False when this update carries no usable position (marker lost, dropout).
     truth: the true tip at capture time where the sensor knows it (simulation), else None.
@@ -74,6 +77,26 @@ class HandInfo:
     @property
     def axes(self) -> list[int]:
         return ["xyz".index(a) for a in self.task_axes]
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The loop's timing as measured from timestamps (settle and excitation phases).
+
+    period: median time between two captures the loop acted on (s).
+    age: median age of a measurement when the loop acts on it, ``now - t`` (s): the
+        sensor's latency as the loop sees it, including any transport and jitter.
+    age_p95: 95th percentile of that age (s).
+    """
+
+    period: float
+    age: float
+    age_p95: float
+
+    @property
+    def delay(self) -> float:
+        """Time from a command to the first measurement that can show its effect (s)."""
+        return self.period + self.age
 
 
 class Hand(ABC):
@@ -162,6 +185,22 @@ class Sensor(ABC):
     def close(self) -> None:
         """Stop delivering."""
 
+    def now(self) -> float:
+        """The current time on the clock that stamps :attr:`Measurement.t` (s).
+
+        Default: a monotonic clock, the one a webcam source stamps its frames with. On
+        hardware the loop stamps every command it sends with this clock; on a
+        :class:`SimulatedHand` it uses the simulation's time instead, which simulated
+        sensors stamp their captures with.
+        """
+        return time.monotonic()
+
+    @property
+    def max_latency(self) -> float:
+        """The largest capture-to-delivery delay this sensor is set up to produce (s),
+        checked against the loop's stale limit before the hand moves. Default 0."""
+        return 0.0
+
     def summary(self) -> dict:
         """Statistics for ``summary.json`` under ``sensor_stats`` (frame counts, timing)."""
         return {}
@@ -180,7 +219,9 @@ class Estimator(ABC):
     def update(self, qdot: np.ndarray, xdot: np.ndarray, qdot_meas: np.ndarray) -> bool:
         """Fold in one pair; return whether it was used.
 
-        qdot: previous commanded increment / dt (the regressor).
+        qdot: the command motion executed between the two capture times of this pair,
+            divided by their interval (the regressor; the loop pairs it from its
+            timestamped command history, see docs/architecture.md "Timing").
         xdot: observed task velocity over the same interval.
         qdot_meas: measured joint velocity, used only to gate the update.
         """
@@ -200,6 +241,13 @@ class Controller(ABC):
     def reset(self, info: HandInfo, q0: np.ndarray) -> None:
         """Prepare for tracking from grip pose ``q0`` within the hand's limits."""
 
+    def set_timing(self, timing: Timing) -> None:
+        """Told the loop's measured :class:`Timing` when tracking starts (before ``reset``).
+
+        A controller whose gains must fall with the loop's delay derives them here
+        (``damped-pinv`` does); the default ignores it.
+        """
+
     @abstractmethod
     def step(
         self,
@@ -213,7 +261,10 @@ class Controller(ABC):
     ) -> np.ndarray:
         """The next absolute command (N,).
 
-        x, x_ref, xdot_ref: measured tip, reference and reference velocity on the task axes.
+        x: the tip on the task axes where the loop predicts it is now (the delayed
+            measurement moved by the commands sent since its capture, through J; the
+            plain measurement when ``run.predict`` is off).
+        x_ref, xdot_ref: reference and reference velocity on the task axes.
         q_cmd: the last command sent; q: the measured joints; dt: time since the last step.
         """
 

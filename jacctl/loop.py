@@ -1,21 +1,31 @@
 """The perceive-estimate-act loop: one control step per sensor measurement.
 
-Each step (paper Fig. 2, Sec. III)::
+Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
 
-    m = sensor.read()                         # blocks; m.t is the time axis
+    m = sensor.read()                          # blocks; m.t is the capture time
+    age = now() - m.t                          # how old the measurement is
     q, qdot = hand.read()
-    xdot = (x - x_prev) / dt
-    estimator.update(dq_prev / dt, xdot, qdot)   # excitation and tracking phases
-    q_next = sweep(t) | controller.step(J, x, x*, xdot*, q_cmd, dt)
-    q_next = guard(q_next)                    # joint range and rate limit, always
-    hand.command(q_next)
+    dq = q_eff(m.t) - q_eff(t_prev)            # commands executed between the captures
+    estimator.update(dq / dt, (x - x_prev) / dt, qdot)   # excitation and tracking
+    x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
+    q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
+    q_next = guard(q_next)                     # joint range and rate limit, always
+    hand.command(q_next); history.add(now(), q_next)
+
+``q_eff(t)`` is the command in effect at t: the last one sent strictly before t.
+``now()`` is one clock for captures and commands: the simulation's time on a
+:class:`~jacctl.interfaces.SimulatedHand`, else the sensor's clock (``Sensor.now``,
+monotonic by default, the clock a webcam source stamps its frames with).
 
 Phases, timed from measurement timestamps: ``settle`` (hold the grip) ->
 ``excite`` (Catmull-Rom sweep through grip poses, then a settle at q0, with the
-estimator running) -> ``track`` (task reference, controller) -> done.
+estimator running) -> ``track`` (task reference, controller) -> done. When tracking
+starts the controller is told the loop's measured :class:`~jacctl.interfaces.Timing`
+(capture interval and measurement age), from which it derives its delay-dependent gains.
 
 A supervisor ends the run early and leaves the hand holding still when
-* the sensor is stale: no valid measurement for ``stale_periods`` periods -> "aborted";
+* the sensor is stale: no valid measurement for ``stale_periods`` periods, or only
+  measurements older than ``stale_s`` -> "aborted";
 * the tracking error (as measured) stays above ``diverge_mm`` for ``diverge_s``,
   or the hand reports the pen lost -> "diverged";
 * the user interrupts (Ctrl-C) -> "aborted".
@@ -29,8 +39,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import param
+from .errors import JacctlError
 from .excitation import CatmullRomSweep
-from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, Task
+from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, SimulatedHand, Task
+from .timing import CommandHistory, TimingMeter
 
 PHASES = ("settle", "excite", "track")
 
@@ -48,6 +60,13 @@ class RunConfig:
     diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
                              "(0, inf)")
     stale_periods: int = param(5, "sensor periods without a valid update before abort", "[1, inf)")
+    stale_s: float = param(0.5, "oldest measurement the loop acts on (s); older ones count "
+                                "as missing", "(0, inf)")
+    pairing: str = param("history", "regressor of each estimator update: the command motion "
+                         "executed between the two captures, or the last increment (ablation)",
+                         choices=("history", "last"))
+    predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
+                                "and the commands sent since its capture")
     freeze_after: float = param(
         -1.0, "stop updating J this long into tracking (s); -1 = never (the paper's ablation)",
         "[-1, inf)",
@@ -81,6 +100,7 @@ class Outcome:
     steps: int = 0
     tracking_s: float = 0.0
     info: HandInfo | None = None
+    timing: dict = field(default_factory=dict)
     rows: list[Step] = field(default_factory=list)
 
 
@@ -125,6 +145,12 @@ class Loop:
         cfg, hand, out = self.cfg, self.hand, Outcome()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
         self.sensor.check(hand)
+        if self.sensor.max_latency >= cfg.stale_s:
+            raise JacctlError(
+                f"the sensor delivers up to {self.sensor.max_latency:.3g} s after capture "
+                f"(latency + jitter), not below the loop's stale limit run.stale_s="
+                f"{cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
+            )
         info = self.info = out.info = hand.open(np.random.default_rng(seeds[0]))
         try:
             self.sensor.open(hand, np.random.default_rng(seeds[1]))
@@ -135,6 +161,7 @@ class Loop:
             out.status, out.reason = "aborted", f"error: {exc!r}"
             raise
         finally:
+            out.timing = self.meter.summary() if hasattr(self, "meter") else {}
             hand.hold()
             self.sensor.close()
             hand.close()
@@ -148,6 +175,10 @@ class Loop:
         t_excite, t_track = cfg.settle_s, cfg.settle_s + cfg.excitation_s
         q_cmd = info.q_grip.astype(float).copy()
         hand.command(q_cmd)
+        # one clock for captures and commands: simulated time in simulation, else the sensor's
+        clock = (lambda: hand.time) if isinstance(hand, SimulatedHand) else sensor.now
+        history = CommandHistory(clock(), q_cmd)
+        meter = self.meter = TimingMeter(sensor.period)
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_x = None
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
@@ -157,15 +188,19 @@ class Loop:
 
         while True:
             m = sensor.read()
+            age = clock() - m.t
+            pair_ok = m.valid and prev_t is not None and meter.interval_ok(m.t - prev_t)
             if m.valid and prev_t is not None and m.t <= prev_t:
-                m = type(m)(t=m.t, x=m.x, valid=False)
-            if not m.valid:
+                m = type(m)(t=m.t, x=m.x, valid=False)  # not new: never data
+            if m.valid:
+                meter.age(age)
+            if not m.valid or age > cfg.stale_s:
                 misses += 1
                 if misses >= cfg.stale_periods:
                     out.status = "aborted"
                     out.reason = (
-                        f"sensor stale: no valid measurement for {misses} periods "
-                        f"({misses * sensor.period:.2f} s); hand held still"
+                        f"sensor stale: no valid measurement younger than {cfg.stale_s} s "
+                        f"for {misses} periods ({misses * sensor.period:.2f} s); hand held still"
                     )
                     return
                 hand.hold()
@@ -179,9 +214,13 @@ class Loop:
             q, qdot = hand.read()
             updated = False
             frozen = tracking and 0 <= cfg.freeze_after <= m.t - t_start
-            if dt > 0 and tau > t_excite and not frozen:
+            if pair_ok and tau > t_excite and not frozen:
+                if cfg.pairing == "history":
+                    dq_pair = history.moved(prev_t, m.t)
+                else:
+                    dq_pair = dq_prev
                 xdot = (x - prev_x)[axes] / dt
-                updated = est.update(dq_prev / dt, xdot, qdot)
+                updated = est.update(dq_pair / dt, xdot, qdot)
 
             if tau < t_excite:
                 phase, q_next = 0, info.q_grip
@@ -197,23 +236,28 @@ class Loop:
                     tracking, t_start = True, m.t
                     hand.on_phase("track")
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
+                    self.controller.set_timing(meter.timing())
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
                 if ts >= self.tracking_s:
                     return
-                x_ref, xdot_ref = self.task.reference(ts)
-                q_next = self.controller.step(
-                    est.J, x[axes], x_ref[axes], xdot_ref[axes], q_cmd, q, dt
-                )
+                x_ref, xdot_ref = self.task.reference(ts)  # at capture: what x is compared to
+                x_now, r_now, v_now = x[axes], x_ref[axes], xdot_ref[axes]
+                if cfg.predict:  # act on now: the tip the commands sent since the capture
+                    x_now = x_now + est.J @ history.moved(m.t)  # put it at,
+                    r_now, v_now = (a[axes] for a in self.task.reference(ts + age))  # and x*
+                q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
             q_new = guard(np.asarray(q_next, float), q_cmd, info, dt) if dt > 0 else q_cmd
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
+            history.add(clock(), q_cmd)
+            history.forget_before(m.t)
 
             truth = m.truth if m.truth is not None else hand.true_tip()
             step = Step(
                 t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x,
-                x_true=np.full(3, np.nan) if truth is None else np.asarray(truth, float),
+                x_true=np.full(3, np.nan) if truth is None else np.array(truth, float),
                 q=q, q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
             )
             out.rows.append(step)

@@ -13,6 +13,19 @@ then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
 dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper),
 integration into the absolute command, and the joint-range clip.
 
+Gains and delay: a measurement shows a command's effect one loop delay
+T = period + age after it was sent (both measured by the loop from timestamps,
+:class:`jacctl.Timing`). An integrating plant behind a delay T under proportional
+gain Kp keeps a phase margin of 90 deg - Kp T rad, and the integral costs another
+atan(Ki / Kp^2) at crossover, so the path law runs with::
+
+    Kp' = min(Kp, kp_delay / T),   Ki' = min(Ki, ki_phase Kp'^2)
+
+(Kd and the feedforward are not scaled). With the defaults (kp_delay 0.4 rad,
+ki_phase 0.45: 23 + 24 deg of the margin at most) a 50 Hz loop with no latency
+(T = 20 ms) keeps Kp 10, Ki 4; a 15 Hz loop a frame late (T = 133 ms) runs at
+Kp 3, Ki 4; two frames late (T = 200 ms), at Kp 2, Ki 1.8.
+
 ``q`` in the posture term is the last *command* by default (everything lives in
 command space, and soft servos under grip load sit away from their targets);
 ``posture = "measured"`` uses the measured joints as written in the paper.
@@ -24,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jacctl import Controller, HandInfo, Plugin, hookimpl, param
+from jacctl import Controller, HandInfo, Plugin, Timing, hookimpl, param
+
 
 
 def damped_pinv(J: np.ndarray, eps: float) -> np.ndarray:
@@ -48,15 +62,29 @@ class DampedPinvController(Controller):
         smoothing: float = param(0.2, "low-pass weight of the previous increment", "[0, 1)")
         posture: str = param("command", "joint vector q in the posture term",
                              choices=("command", "measured"))
+        kp_delay: float = param(0.4, "largest Kp x loop delay (rad): beyond it Kp falls as "
+                                "1/delay; 0 = never scale", "[0, 3]")
+        ki_phase: float = param(0.45, "largest Ki / Kp^2 once Kp is scaled (tan of the "
+                                "integral's phase lag at crossover)", "(0, inf)")
 
     def __init__(self, config: Config = Config()):
         self.config = config
+        self.delay = 0.0  # loop delay T (s), told by the loop; 0 = unknown, no scaling
+        self.kp, self.ki = config.kp, config.ki  # in effect, after the delay rule
+
+    def set_timing(self, timing: Timing) -> None:
+        self.delay = timing.delay
 
     def reset(self, info: HandInfo, q0: np.ndarray) -> None:
         self.info, self.q0 = info, np.asarray(q0, float).copy()
         self.integral = np.zeros(len(info.axes))
         self.e_prev: np.ndarray | None = None
         self.dq_prev = np.zeros(info.n)
+        c = self.config
+        self.kp, self.ki = c.kp, c.ki
+        if c.kp_delay and self.delay > 0 and c.kp * self.delay > c.kp_delay:
+            self.kp = c.kp_delay / self.delay
+            self.ki = min(c.ki, c.ki_phase * self.kp**2)
 
     def step(self, J, x, x_ref, xdot_ref, q_cmd, q, dt):
         c = self.config
@@ -64,7 +92,7 @@ class DampedPinvController(Controller):
         self.integral = np.clip(self.integral + e * dt, -c.i_clip, c.i_clip)
         de = np.zeros_like(e) if self.e_prev is None else (e - self.e_prev) / dt
         self.e_prev = e
-        v = c.kp * e + c.ki * self.integral + c.kd * de + xdot_ref
+        v = self.kp * e + self.ki * self.integral + c.kd * de + xdot_ref
 
         Jp = damped_pinv(J, c.eps)
         d = self.q0 - (q_cmd if c.posture == "command" else q)

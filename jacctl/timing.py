@@ -1,0 +1,104 @@
+"""Time in the loop: which command was in effect when, and how old each measurement is.
+
+Every measurement carries its capture time ``t`` and every command the loop sends is
+stamped with the sensor's clock (``sensor.now()``) when it is sent. Two things follow
+(docs/architecture.md, "Timing"):
+
+* **pairing**: the motion measured between captures t_{k-1} and t_k was caused by the
+  command motion executed over that interval, ``q_eff(t_k) - q_eff(t_{k-1})``, where
+  ``q_eff(t)`` is the last command sent strictly before ``t`` (a command sent at the
+  instant of a capture acts after it);
+* **prediction**: the tip now is the delayed measurement moved by the commands sent since
+  its capture, ``x_now = x_k + J (q_cmd - q_eff(t_k))``, through the learned J.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_left
+from collections import deque
+
+import numpy as np
+
+from .interfaces import Timing
+
+
+class CommandHistory:
+    """Timestamped absolute commands, oldest first; ``at(t)`` is the one in effect at t."""
+
+    def __init__(self, t: float, q: np.ndarray):
+        self._t: deque[float] = deque([-np.inf])  # the first command holds since forever
+        self._q: deque[np.ndarray] = deque([np.asarray(q, float).copy()])
+        self.add(t, q)
+
+    def add(self, t: float, q: np.ndarray) -> None:
+        if t < self._t[-1]:
+            raise ValueError(f"command time {t} runs backwards (last {self._t[-1]})")
+        self._t.append(t)
+        self._q.append(np.asarray(q, float).copy())
+
+    def at(self, t: float) -> np.ndarray:
+        """The last command sent strictly before ``t``."""
+        i = bisect_left(self._t, t) - 1
+        return self._q[max(i, 0)]
+
+    @property
+    def last(self) -> np.ndarray:
+        return self._q[-1]
+
+    def moved(self, t0: float, t1: float | None = None) -> np.ndarray:
+        """Command motion executed between ``t0`` and ``t1`` (default: up to now, the last
+        command sent): ``q_eff(t1) - q_eff(t0)``."""
+        return (self.last if t1 is None else self.at(t1)) - self.at(t0)
+
+    def forget_before(self, t: float) -> None:
+        """Drop commands superseded before ``t`` (keeps the one in effect at ``t``)."""
+        while len(self._t) > 1 and self._t[1] < t:
+            self._t.popleft()
+            self._q.popleft()
+
+
+class TimingMeter:
+    """Measured capture intervals and ages, and the timestamp faults of a sensor.
+
+    A capture time that does not advance (``dt <= 0``) or that jumps by more than
+    ``jump_periods`` nominal periods is counted and never used as data.
+    """
+
+    def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0):
+        self.nominal, self.jump = period, jump_periods * period
+        self.intervals: deque[float] = deque(maxlen=keep)
+        self.ages: deque[float] = deque(maxlen=keep)
+        self.backwards = self.jumps = 0
+        self.age_max = 0.0
+
+    def interval_ok(self, dt: float) -> bool:
+        """Record one capture interval; False when it must not be used as data."""
+        if dt <= 0.0:
+            self.backwards += 1
+            return False
+        if dt > self.jump:
+            self.jumps += 1
+            return False
+        self.intervals.append(dt)
+        return True
+
+    def age(self, age: float) -> None:
+        self.ages.append(age)
+        self.age_max = max(self.age_max, age)
+
+    def timing(self) -> Timing:
+        period = float(np.median(self.intervals)) if self.intervals else self.nominal
+        ages = np.asarray(self.ages) if self.ages else np.zeros(1)
+        return Timing(period=period, age=float(np.median(ages)),
+                      age_p95=float(np.percentile(ages, 95)))
+
+    def summary(self) -> dict:
+        t = self.timing()
+        return {
+            "loop_period_s": round(t.period, 6),
+            "age_median_s": round(t.age, 6),
+            "age_p95_s": round(t.age_p95, 6),
+            "age_max_s": round(self.age_max, 6),
+            "timestamps_backwards": self.backwards,
+            "timestamp_jumps": self.jumps,
+        }

@@ -1,0 +1,137 @@
+"""Timing in the loop: the command history, the pairing of cause and effect under a known
+delay, the predictor, and timestamp faults (docs/architecture.md, "Timing")."""
+
+import numpy as np
+import pytest
+
+from jacctl import HandInfo, JacctlError, Loop, Measurement, RunConfig, Sensor, SimulatedHand
+from jacctl.timing import CommandHistory, TimingMeter
+from jacctl_plugins.damped_pinv import DampedPinvController
+from jacctl_plugins.ground_truth import GroundTruthSensor
+from jacctl_plugins.kalman import KalmanEstimator
+from jacctl_plugins.rls import RLSEstimator
+from jacctl_tasks.circle import CircleTask
+
+N = 4
+
+
+class LinearHand(SimulatedHand):
+    """A linear plant, tip = x0 + J q, whose joints follow their command at once.
+
+    A test fixture for the loop's timing logic, where the true J is known exactly."""
+
+    def __init__(self, J, step=1e-3):
+        self.J_true, self.step = np.asarray(J, float), step
+        self._t, self.q = 0.0, np.zeros(J.shape[1])
+
+    def open(self, rng):
+        poses = rng.uniform(-0.05, 0.05, (6, N))
+        return HandInfo(joints=tuple(f"j{i}" for i in range(N)), lower=-np.ones(N),
+                        upper=np.ones(N), max_rate=np.full(N, 2.0), q_grip=np.zeros(N),
+                        grip_poses=poses, task_axes="xyz")
+
+    def read(self):
+        return self.q.copy(), np.ones(N)  # never gated
+
+    def command(self, q):
+        self.q = np.asarray(q, float).copy()
+
+    @property
+    def time(self):
+        return self._t
+
+    def advance(self, t):
+        self._t = max(self._t, t)
+
+    def true_tip(self):
+        return np.array([0.0, 0.0, 0.1]) + self.J_true @ self.q
+
+
+def learned_J(pairing, latency, rate=15.0, seed=3):
+    J = np.random.default_rng(seed).normal(0.0, 0.05, (3, N))
+    hand = LinearHand(J)
+    sensor = GroundTruthSensor(GroundTruthSensor.Config(rate=rate, latency=latency, noise=0.0))
+    # a full-covariance estimator: least squares, exact on a noise-free linear plant
+    est = KalmanEstimator(KalmanEstimator.Config(r=1e-8, p_init=1.0, q=0.0))
+    run = RunConfig(seed=seed, settle_s=0.2, sweep_s=6.0, excite_settle_s=0.0, duration=0.1,
+                    pairing=pairing)
+    Loop(hand, sensor, est, DampedPinvController(), CircleTask(), run).run()
+    return np.linalg.norm(est.J - J) / np.linalg.norm(J)
+
+
+def test_pairing_learns_the_true_J_behind_a_two_frame_delay():
+    assert learned_J("history", latency=2 / 15) < 1e-4
+    # the last increment is not what caused the motion measured two frames later
+    assert learned_J("last", latency=2 / 15) > 0.1
+    # with no delay the two pairings are the same thing
+    assert learned_J("last", latency=0.0) == pytest.approx(learned_J("history", latency=0.0))
+
+
+def test_history_gives_the_command_in_effect_strictly_before_a_time():
+    h = CommandHistory(0.0, np.zeros(2))
+    h.add(1.0, np.array([1.0, 0.0]))
+    h.add(2.0, np.array([1.0, 2.0]))
+    np.testing.assert_array_equal(h.at(1.0), [0.0, 0.0])  # sent at the capture: acts after it
+    np.testing.assert_array_equal(h.at(1.5), [1.0, 0.0])
+    np.testing.assert_array_equal(h.moved(0.5, 2.5), [1.0, 2.0])
+    np.testing.assert_array_equal(h.moved(1.5), [0.0, 2.0])  # since 1.5, up to the last command
+    h.forget_before(1.5)
+    np.testing.assert_array_equal(h.at(1.5), [1.0, 0.0])
+    with pytest.raises(ValueError, match="backwards"):
+        h.add(1.0, np.zeros(2))
+
+
+def test_prediction_moves_the_delayed_tip_by_the_commands_sent_since_capture():
+    # a tip measured at t = 1.0; since then the joints were commanded by (+0.01, -0.02)
+    h = CommandHistory(0.0, np.array([0.1, 0.1]))
+    h.add(1.05, np.array([0.11, 0.1]))
+    h.add(1.10, np.array([0.11, 0.08]))
+    J = np.array([[0.05, 0.0], [0.01, 0.03]])
+    x = np.array([0.002, -0.001])
+    # by hand: J @ (0.01, -0.02) = (0.0005, 0.0001 - 0.0006) = (0.0005, -0.0005)
+    np.testing.assert_allclose(x + J @ h.moved(1.0), [0.0025, -0.0015], atol=1e-12)
+
+
+class Stamped(Sensor):
+    """Replays fixed capture times on a simulated hand (for timestamp faults)."""
+
+    def __init__(self, times, latency=0.0):
+        self.times, self.latency = list(times), latency
+
+    period = 0.02
+
+    def open(self, hand, rng):
+        self.hand, self.i = hand, 0
+
+    def read(self):
+        t = self.times[min(self.i, len(self.times) - 1)]
+        self.i += 1
+        self.hand.advance(max(self.hand.time, t + self.latency))
+        return Measurement(t=t, x=self.hand.true_tip(), truth=self.hand.true_tip())
+
+    @property
+    def max_latency(self):
+        return self.latency
+
+
+def test_timestamps_that_run_backwards_or_jump_are_counted_and_not_data():
+    meter = TimingMeter(0.02)
+    assert meter.interval_ok(0.02) and not meter.interval_ok(0.0)
+    assert not meter.interval_ok(-0.01) and not meter.interval_ok(5.0)
+    assert (meter.backwards, meter.jumps) == (2, 1)
+    times = list(np.arange(0, 0.5, 0.02)) + [0.3, 10.0] + list(10.02 + np.arange(0, 1, 0.02))
+    hand = LinearHand(np.full((3, N), 0.01))
+    run = RunConfig(settle_s=0.1, sweep_s=0.5, excite_settle_s=0.0, duration=0.2)
+    out = Loop(hand, Stamped(times), RLSEstimator(), DampedPinvController(), CircleTask(),
+               run).run()
+    assert out.timing["timestamps_backwards"] >= 1 and out.timing["timestamp_jumps"] == 1
+    assert out.timing["age_median_s"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_latency_beyond_the_stale_limit_fails_before_the_hand_moves():
+    hand = LinearHand(np.full((3, N), 0.01))
+    loop = Loop(hand, Stamped([0.0], latency=0.8), RLSEstimator(), DampedPinvController(),
+                CircleTask(), RunConfig(stale_s=0.5))
+    with pytest.raises(JacctlError, match=r"0\.8 s after capture.*stale_s=0\.5"):
+        loop.run()
+    assert hand.time == 0.0 and not hand.q.any()
