@@ -205,7 +205,8 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
         "metrics_source": "true tip" if truth_known else "sensor",
         "metrics": tracking_metrics(x_ref, x_best),
         "sensor_metrics": tracking_metrics(x_ref, x_meas),
-        "sensor_stats": sensor.summary() if sensor is not None else {},
+        # the sensor's own counts, and its timing as the loop measured it from timestamps
+        "sensor_stats": {**(sensor.summary() if sensor is not None else {}), **outcome.timing},
         **extra,
         "jacctl_version": __version__,
     }

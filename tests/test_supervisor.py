@@ -36,7 +36,7 @@ def test_stale_sensor_holds_the_hand_and_aborts(tmp_path):
     assert "stale" in s["reason"] and "held" in s["reason"]
     # the log survived and stops where the sensor died
     steps = load_steps(tmp_path / "r")
-    assert 3.9 < steps["t"].max() < 4.0
+    assert 3.9 < steps["t"].max() <= 4.0  # captures are stamped with the simulation time
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["status"] == "aborted"
     assert (tmp_path / "r" / "config.toml").exists()
 
