@@ -102,3 +102,24 @@ def test_guard_rate_limit_range_and_grip_box():
     boxed = replace(hi, grip_box=np.array([0.1, 0.2, 0.3]))
     out = guard(np.array([0.4, -0.4, 0.4]), np.zeros(3), boxed, dt=1.0)
     np.testing.assert_allclose(out, [0.1, -0.2, 0.3])  # the grip box around q_grip = 0
+
+
+@pytest.mark.parametrize("period, age, kp, ki", [
+    (0.02, 0.0, 10.0, 4.0),           # 50 Hz, no latency: the configured gains
+    (1 / 15, 1 / 15, 3.0, 4.0),       # 15 Hz, one frame late: Kp = 0.4 / 0.133
+    (1 / 15, 2 / 15, 2.0, 1.8),       # two frames late: Ki limited to 0.45 Kp^2
+])
+def test_gains_fall_with_the_measured_loop_delay(period, age, kp, ki, J):
+    from jacctl import Timing
+
+    c = DampedPinvController(DampedPinvController.Config(kp=10.0, ki=4.0))
+    c.set_timing(Timing(period=period, age=age, age_p95=age))
+    c.reset(info(), np.zeros(6))
+    assert (c.kp, c.ki) == (pytest.approx(kp), pytest.approx(ki))
+    # and the law uses them: a unit error with no integral yet moves v by Kp' (+ Ki' dt e)
+    dt = 1e-3
+    e = np.array([1e-4, 0.0])
+    v = c.kp * e + c.ki * e * dt
+    dq = c.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), dt)
+    np.testing.assert_allclose(dq, np.clip(0.8 * damped_pinv(J, c.config.eps) @ v * dt,
+                                           -0.5 * dt, 0.5 * dt), rtol=1e-9)

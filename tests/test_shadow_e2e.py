@@ -25,6 +25,21 @@ def test_default_circle_is_accurate(seed, tmp_path):
     assert on_disk["metrics"] == s["metrics"]
 
 
+# issue 9: the shipped configuration behind a 15 Hz camera one frame late. Measured with
+# bench/sensing.py (seeds 0-2, tuning): mean_xy_mm 0.047 worst; the issue's bar is 0.15.
+# The loop before pairing, prediction and the delay-derived gains diverged there at ~22 s
+# (seed 3, as the issue reported).
+def test_writes_behind_a_15hz_sensor_one_frame_late(tmp_path):
+    res = jacctl.run(hand="shadow", seed=5, out=tmp_path / "run", figures=False,
+                     set={"sensor": {"rate": 15.0, "latency": 0.067, "noise": 5e-5}})
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert s["metrics"]["mean_xy_mm"] <= 0.15, s["metrics"]
+    # the loop measured the sensor's timing from timestamps, not from its config
+    assert s["sensor_stats"]["loop_period_s"] == pytest.approx(1 / 15, rel=0.02)
+    assert s["sensor_stats"]["age_median_s"] == pytest.approx(0.067, abs=0.003)
+
+
 def test_commands_stay_inside_joint_ranges_and_rate_limit(tmp_path):
     res = jacctl.run(hand="shadow", seed=1, duration=20, out=tmp_path / "run",
                      set={"controller": {"kp": 200.0, "max_rate": 5.0}})  # an aggressive controller

@@ -2,7 +2,8 @@
 
 Each condition is a set of ``--set``-style overrides on top of the user's own; no
 condition has a code path of its own, so ``jacctl run --set run.freeze_after=12``
-reproduces any row's run.
+reproduces any row's run. The sensing conditions (``15hz-*``) set the ``ground-truth``
+or ``aruco`` sensor's rate and latency (``--sensor`` with neither fails in one line).
 """
 
 from __future__ import annotations
@@ -31,6 +32,18 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("speed-2x", "Speed 2x", speed=2.0),
     Condition("speed-3x", "Speed 3x", speed=3.0),
     Condition("speed-4x", "Speed 4x", speed=4.0),
+    # sensing: a 15 Hz loop 0, 1 and 2 frames late, and what pairing and prediction buy
+    Condition("15hz-0f", "15 Hz, no latency", {"sensor": {"rate": 15.0}}),
+    Condition("15hz-1f", "15 Hz, 1 frame late", {"sensor": {"rate": 15.0, "latency": 1 / 15}}),
+    Condition("15hz-1f-nopred", "15 Hz, 1 frame late, no prediction",
+              {"sensor": {"rate": 15.0, "latency": 1 / 15}, "run": {"predict": False}}),
+    Condition("15hz-2f", "15 Hz, 2 frames late", {"sensor": {"rate": 15.0, "latency": 2 / 15}}),
+    Condition("15hz-2f-nopred", "15 Hz, 2 frames late, no prediction",
+              {"sensor": {"rate": 15.0, "latency": 2 / 15}, "run": {"predict": False}}),
+    Condition("15hz-2f-nopair", "15 Hz, 2 frames late, last-increment regressor",
+              {"sensor": {"rate": 15.0, "latency": 2 / 15}, "run": {"pairing": "last"}}),
+    Condition("15hz-2f-fixed", "15 Hz, 2 frames late, gains not derived from the delay",
+              {"sensor": {"rate": 15.0, "latency": 2 / 15}, "controller": {"kp_delay": 0.0}}),
 )
 BY_NAME = {c.name: c for c in CONDITIONS}
 
