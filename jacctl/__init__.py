@@ -18,12 +18,15 @@ from .errors import ConfigError, JacctlError, PluginError  # noqa: E402
 from .interfaces import (  # noqa: E402
     Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task,
 )
-from .loop import Loop, RunConfig  # noqa: E402
+from .limits import GripBox, Limit, RangeLimit, RateLimit, UnsafeCommand  # noqa: E402
+from .loop import Loop, RunConfig, Step  # noqa: E402
 from .plugins import Plugin, PluginManager, hookimpl  # noqa: E402
+from .runlog import RunData, load_run  # noqa: E402
 from .api import plan, run  # noqa: E402
 
 __all__ = [
-    "Controller", "ConfigError", "Estimator", "Hand", "HandInfo", "JacctlError", "Loop",
-    "Measurement", "Plugin", "PluginError", "PluginManager", "RunConfig", "Sensor",
-    "SimulatedHand", "Task", "hookimpl", "param", "plan", "run",
+    "Controller", "ConfigError", "Estimator", "GripBox", "Hand", "HandInfo", "JacctlError",
+    "Limit", "Loop", "Measurement", "Plugin", "PluginError", "PluginManager", "RangeLimit",
+    "RateLimit", "RunConfig", "RunData", "Sensor", "SimulatedHand", "Step", "Task",
+    "UnsafeCommand", "hookimpl", "load_run", "param", "plan", "run",
 ]

@@ -15,7 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import importlib.metadata
 import json
+import platform
+import subprocess
+import sys
 import time
 import tomllib
 from dataclasses import dataclass
@@ -26,12 +30,12 @@ import numpy as np
 
 from . import __version__
 from . import config as cfgmod
-from .errors import ConfigError
+from .errors import ConfigError, JacctlError
 from .loop import Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
 from .plots import write_figures
-from .plugins import KINDS, PluginManager
-from .runlog import StepLog, make_run_dir, to_toml
+from .plugins import KINDS, PluginManager, hookimpl
+from .runlog import RunFolder, StepLog, read_steps, to_toml
 
 DEFAULTS = {
     "hand": "shadow",
@@ -65,6 +69,10 @@ def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
         raise ConfigError(f"config file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"config file {path} is not a TOML text file (not UTF-8)") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
     for key, value in data.items():
         if key not in (*KINDS, "run") or not isinstance(value, dict):
             raise ConfigError(
@@ -138,57 +146,148 @@ def build(p: Plan, manager: PluginManager | None = None) -> dict[str, Any]:
     return {kind: pm.get(kind, p.names[kind]).factory(p.configs[kind]) for kind in KINDS}
 
 
+class _Callback:
+    """A plain ``on_step(step, parts)`` function as a ``jacctl_step`` hook implementation."""
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    @hookimpl
+    def jacctl_step(self, step, parts):
+        self.fn(step, parts)
+
+
+class _RunLog:
+    """The run folder's ``steps.csv``, written through the ``jacctl_step`` hook (first)."""
+
+    def __init__(self, path: Path, loop_: Loop):
+        self.path, self.loop, self.log = path, loop_, None
+
+    @hookimpl(tryfirst=True)
+    def jacctl_step(self, step, parts):
+        if self.log is None:
+            info = self.loop.info
+            self.log = StepLog(self.path, info.joints, info.task_axes)
+        self.log.append(step)
+
+
 def execute(p: Plan, out: str | Path | None = None, progress=None,
             manager: PluginManager | None = None, parts: dict[str, Any] | None = None,
-            figures: bool = True) -> Result:
+            figures: bool = True, on_step=None, overwrite: bool = False,
+            raise_interrupt: bool = True, command: list[str] | None = None) -> Result:
     """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder
-    (config, step log, summary and, unless ``figures`` is False, the figures)."""
-    parts = parts or build(p, manager)
+    (config, step log, summary and, unless ``figures`` is False, the figures).
+
+    ``on_step(step, parts)`` is called after every logged step, as is every installed
+    ``jacctl_step`` hook. A run that never started (nothing was opened) leaves no folder
+    and its error goes on. Once the hand is open the folder and an honest summary are
+    always written; then Ctrl-C is re-raised (unless ``raise_interrupt`` is False, as the
+    CLI does), a :class:`JacctlError` (a task's refusal, a full disk) ends the run
+    "aborted" with its message, and any other exception (a bug) is re-raised.
+    """
+    pm = manager or PluginManager()
+    parts = parts or build(p, pm)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    path = make_run_dir(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}")
-    (path / "config.toml").write_text(to_toml(p.tables()))
+    folder = RunFolder.create(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}",
+                              overwrite)
+    path = folder.path
+    try:
+        folder.write_text("config.toml", to_toml(p.tables()))
+    except BaseException:
+        folder.discard()
+        raise
     for part in parts.values():
         part.run_dir = path
-    log: StepLog | None = None
-
-    def on_step(step):
-        nonlocal log
-        if log is None:
-            info = loop_.info
-            log = StepLog(path / "steps.csv", info.joints, info.task_axes)
-        log.append(step)
-
     loop_ = Loop(parts["hand"], parts["sensor"], parts["estimator"], parts["controller"],
-                 parts["task"], p.run, on_step=on_step, progress=progress)
+                 parts["task"], p.run, on_step=lambda step: pm.step(step, parts),
+                 progress=progress)
+    hooks = [_RunLog(path / "steps.csv", loop_)] + ([_Callback(on_step)] if on_step else [])
+    for h in hooks:
+        pm.register(h)
     wall0 = time.perf_counter()
-    outcome = Outcome(status="aborted", reason="did not start")
+    error: BaseException | None = None
     try:
-        outcome = loop_.run()
-    except BaseException as exc:  # the summary says why, then the error goes on to the caller
-        outcome.reason = outcome.reason if outcome.steps else f"did not start: {exc}"
-        raise
+        loop_.run()
+    except BaseException as exc:  # the summary says why; what goes on is decided below
+        error = exc
     finally:
-        if log is not None:
-            log.close()
+        for h in hooks:
+            pm.unregister(h)
+    outcome = loop_.outcome
+    try:
+        if hooks[0].log is not None:
+            hooks[0].log.close()
+    except JacctlError as exc:  # the last rows could not be written
+        error = error or exc
+        if outcome.status == "completed":
+            outcome.status, outcome.reason = "aborted", str(exc)
+    if outcome.info is None:  # never started: nothing moved, leave nothing behind
+        folder.discard()
+        raise error if error is not None else JacctlError("the run did not start")
+    try:
         summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"],
-                            parts["hand"], parts["sensor"])
-        (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+                            parts["hand"], parts["sensor"], path, command)
+        folder.write_text("summary.json", json.dumps(summary, indent=2) + "\n")
         if figures:
             write_figures(path)
+    finally:
+        folder.release()
+    if isinstance(error, KeyboardInterrupt):
+        if raise_interrupt:
+            raise error
+    elif error is not None and not isinstance(error, JacctlError):
+        raise error
     return Result(path, summary, outcome)
 
 
+TRACK_COLUMNS = ("t", "x_ref_*", "x_x", "x_y", "x_z", "x_true_*")
+
+
+def tracking_rows(run_dir: str | Path) -> tuple[dict[str, np.ndarray], int]:
+    """The tracking rows of a run folder's ``steps.csv`` as (T,) and (T, 3) arrays
+    (``t``, ``x_ref``, ``x``, ``x_true``), and the number of rows of the whole log."""
+    steps, rows, _ = read_steps(Path(run_dir) / "steps.csv", TRACK_COLUMNS, phase=2)
+    out = {"t": steps.get("t", np.zeros(0))}
+    for k in ("x_ref", "x", "x_true"):
+        out[k] = np.column_stack([steps[f"{k}_{a}"] for a in "xyz"]) if "t" in steps \
+            else np.zeros((0, 3))
+    return out, rows
+
+
+def provenance(command: list[str] | None = None) -> dict[str, Any]:
+    """Versions, the command line and the git revision of a checkout (for summary.json)."""
+    versions = {"jacctl": __version__, "python": platform.python_version()}
+    for dist in ("mujoco", "numpy"):
+        try:
+            versions[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            versions[dist] = None
+    git = None
+    here = Path(__file__).resolve().parent
+    try:
+        r = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                           text=True, timeout=5)
+        if r.returncode == 0:
+            git = r.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"versions": versions, "command": list(sys.argv if command is None else command),
+            "git_revision": git}
+
+
 def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
-              sensor=None) -> dict[str, Any]:
-    rows = [r for r in outcome.rows if r.phase == 2]
-    x_ref = np.array([r.x_ref for r in rows]).reshape(-1, 3)
-    x_true = np.array([r.x_true for r in rows]).reshape(-1, 3)
-    x_meas = np.array([r.x for r in rows]).reshape(-1, 3)
-    truth_known = len(rows) > 0 and np.isfinite(x_true).all()
+              sensor=None, run_dir: str | Path | None = None,
+              command: list[str] | None = None) -> dict[str, Any]:
+    """summary.json of a run, its metrics computed from the rows ``steps.csv`` holds."""
+    tr, rows = tracking_rows(run_dir) if run_dir is not None and \
+        (Path(run_dir) / "steps.csv").is_file() else ({"t": np.zeros(0)}, 0)
+    n = len(tr["t"])
+    x_ref, x_true, x_meas = (tr.get(k, np.zeros((0, 3))) for k in ("x_ref", "x_true", "x"))
+    truth_known = n > 0 and np.isfinite(x_true).all()
     x_best = x_true if truth_known else x_meas
     extra = {}
-    if task is not None and rows:
-        t = np.array([r.t for r in rows])
+    if task is not None and n:
+        t = tr["t"]
         extra = task.summary(t - t[0], x_ref, x_best)
         if hand is not None:
             extra.update(hand.summary(t, x_ref, x_best))
@@ -201,13 +300,14 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
         "excitation_s": p.run.excitation_s,
         "tracking_s": round(outcome.tracking_s, 6),
         "wall_s": round(wall_s, 3),
-        "steps": outcome.steps,
+        "steps": rows,
         "metrics_source": "true tip" if truth_known else "sensor",
         "metrics": tracking_metrics(x_ref, x_best),
         "sensor_metrics": tracking_metrics(x_ref, x_meas),
         "sensor_stats": sensor.summary() if sensor is not None else {},
         **extra,
         "jacctl_version": __version__,
+        **provenance(command),
     }
 
 
@@ -225,8 +325,15 @@ def run(
     progress=None,
     manager: PluginManager | None = None,
     figures: bool = True,
+    on_step=None,
+    overwrite: bool = False,
 ) -> Result:
-    """Run one session: ``jacctl.run(hand="shadow", task="circle", seed=1)``."""
+    """Run one session: ``jacctl.run(hand="shadow", task="circle", seed=1)``.
+
+    ``on_step(step, parts)`` is called after every logged step (``step`` a
+    :class:`jacctl.Step`, ``parts`` ``{kind: plugin instance}``). Ctrl-C stops the run,
+    writes its folder and summary (status "aborted"), then raises KeyboardInterrupt.
+    """
     sets = {k: dict(v) for k, v in (set or {}).items()}
     if seed is not None:
         sets.setdefault("run", {})["seed"] = seed
@@ -234,4 +341,5 @@ def run(
         sets.setdefault("run", {})["duration"] = duration
     names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
     pm = manager or PluginManager()
-    return execute(plan(names, config, sets, pm), out, progress, pm, figures=figures)
+    return execute(plan(names, config, sets, pm), out, progress, pm, figures=figures,
+                   on_step=on_step, overwrite=overwrite)

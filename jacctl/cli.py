@@ -1,7 +1,9 @@
 """The ``jacctl`` command line: ``jacctl run``, ``jacctl plugins``.
 
-User errors (:class:`jacctl.JacctlError`) print one line to stderr and exit 2;
-a run that ends as "diverged" or "aborted" exits 1 after writing its folder.
+User errors (:class:`jacctl.JacctlError`: bad input, an unusable folder or disk, a run
+that could not start) print one line to stderr and exit 2, leaving no run folder for a
+run that never started; a run that ends as "diverged" or "aborted" (Ctrl-C and SIGTERM
+included) exits 1 after writing its folder and summary.
 """
 
 from __future__ import annotations
@@ -90,6 +92,8 @@ def cli():
 @click.option("--seed", type=int, help="random seed (default 0)")
 @click.option("--duration", type=float, help="tracking time in seconds (default: the task's)")
 @click.option("--out", type=click.Path(file_okay=False), help="run folder (default runs/<...>)")
+@click.option("--overwrite", is_flag=True,
+              help="reuse an --out folder that holds an earlier (or killed) run's data")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False),
               help="TOML run file with [run], [hand], [estimator], ... tables")
 @click.option("--set", "sets", multiple=True, metavar="KIND.FIELD=VALUE",
@@ -105,8 +109,8 @@ def cli():
                    "outliers:FRACTION[:SIZE_M], dropouts:FRACTION (repeatable)")
 @click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
 @click.option("--quiet", is_flag=True, help="no progress display")
-def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
-        text, svg_file, path_id, surface, disturbs, no_figures, quiet):
+def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrite, config_file,
+        sets, text, svg_file, path_id, surface, disturbs, no_figures, quiet):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
     overrides = parse_set(sets)
     for kind, field, value in (("task", "text", text), ("task", "file", svg_file),
@@ -131,7 +135,8 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     )
     progress = None if quiet else _Progress(sys.stderr)
     try:
-        result = api.execute(p, out, progress, parts=parts, figures=not no_figures)
+        result = api.execute(p, out, progress, pm, parts=parts, figures=not no_figures,
+                             overwrite=overwrite, raise_interrupt=False)
     finally:
         if progress:
             progress.close()

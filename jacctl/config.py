@@ -29,10 +29,19 @@ def param(default: Any, help: str, range: str | None = None, choices: tuple | No
     )
 
 
+def _bound(text: str, default: float) -> float:
+    text = text.strip()
+    if text in ("", "-inf", "inf"):
+        return default if text == "" else float(text)
+    try:
+        return int(text)  # exact for 64-bit integer bounds
+    except ValueError:
+        return float(text)
+
+
 def _in_range(value: float, spec: str) -> bool:
     lo_b, lo, hi, hi_b = _RANGE.match(spec).groups()
-    lo_v = -math.inf if lo.strip() in ("", "-inf") else float(lo)
-    hi_v = math.inf if hi.strip() in ("", "inf") else float(hi)
+    lo_v, hi_v = _bound(lo, -math.inf), _bound(hi, math.inf)
     ok_lo = value >= lo_v if lo_b == "[" else value > lo_v
     ok_hi = value <= hi_v if hi_b == "]" else value < hi_v
     return ok_lo and ok_hi
@@ -54,23 +63,34 @@ def _coerce(name: str, ftype: Any, value: Any) -> Any:
             return False
         raise ConfigError(f"{name}={value!r}: expected true or false")
     if ftype in (int, float):
-        if isinstance(value, bool):
-            raise ConfigError(f"{name}={value!r}: expected a number")
+        kind = "an integer" if ftype is int else "a number"
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise ConfigError(f"{name}={value!r}: expected {kind}")
+        if ftype is int:
+            if isinstance(value, int):
+                return value
+            try:
+                return int(str(value).strip())  # exact, however large
+            except ValueError:
+                pass
         try:
             num = float(value)
             if ftype is int:
-                if num != int(num):
+                if not math.isfinite(num) or num != int(num):
                     raise ValueError
                 return int(num)
             return num
-        except (TypeError, ValueError):
-            kind = "an integer" if ftype is int else "a number"
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"{name}={value!r}: expected {kind}") from None
     if ftype is str:
+        if isinstance(value, dict | list | tuple):
+            raise ConfigError(f"{name}={value!r}: expected a string")
         return str(value)
     if origin is tuple:
         if isinstance(value, str):
             value = [v for v in value.strip("()[] ").split(",") if v.strip()]
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{name}={value!r}: expected a list, e.g. [{value!r}, ...]")
         (item,) = set(a for a in typing.get_args(ftype) if a is not Ellipsis)
         return tuple(_coerce(name, item, v) for v in value)
     raise TypeError(f"unsupported config field type {ftype!r} for {name}")
@@ -82,9 +102,13 @@ def check(cfg: Any, prefix: str) -> None:
         value = getattr(cfg, f.name)
         spec, choices = f.metadata.get("range"), f.metadata.get("choices")
         name = f"{prefix}.{f.name}"
+        for v in value if isinstance(value, tuple) else (value,):
+            if isinstance(v, float) and not math.isfinite(v) and \
+                    (spec is None or not _in_range(v, spec)):
+                raise ConfigError(f"{name}={value!r}: expected a finite number")
         if spec is not None:
             vals = value if isinstance(value, tuple) else (value,)
-            if not all(_in_range(float(v), spec) for v in vals):
+            if not all(_in_range(v, spec) for v in vals):
                 raise ConfigError(f"{name}={value!r} is out of range: allowed {spec}")
         if choices is not None and value not in choices:
             allowed = ", ".join(map(str, choices))

@@ -55,6 +55,8 @@ class HandInfo:
     task_axes: "xy" or "xyz", which tip coordinates the task controls.
     grip_box: (N,) largest allowed distance of each command from q_grip (rad), or None:
         a model-free limit that keeps the fingers where the grasp holds.
+    limits: the hand's own safety limits (objects with ``apply(q_next, q_cmd, dt) -> q``),
+        applied after the loop's rate, range and grip-box limits (:mod:`jacctl.limits`).
     """
 
     joints: tuple[str, ...]
@@ -66,6 +68,7 @@ class HandInfo:
     task_axes: str = "xyz"
     grip_box: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+    limits: tuple = ()
 
     @property
     def n(self) -> int:
@@ -109,8 +112,14 @@ class Hand(ABC):
         """Release resources; a hardware hand holds its position and disconnects."""
 
     def true_tip(self) -> np.ndarray | None:
-        """The true pen tip (paper frame, m) where the hand knows it (simulation), else None."""
+        """The true pen tip (paper frame, m) where the hand knows it (simulation), else None.
+        Return an array the caller may keep (a copy, not a view of live simulation data)."""
         return None
+
+    def limits(self, info: HandInfo) -> list:
+        """Extra safety limits (see :mod:`jacctl.limits`) applied to every command after the
+        loop's own; default none."""
+        return []
 
     def pen_held(self) -> bool:
         """False once the hand knows the pen has been lost (simulation); True otherwise."""

@@ -7,7 +7,7 @@ Each step (paper Fig. 2, Sec. III)::
     xdot = (x - x_prev) / dt
     estimator.update(dq_prev / dt, xdot, qdot)   # excitation and tracking phases
     q_next = sweep(t) | controller.step(J, x, x*, xdot*, q_cmd, dt)
-    q_next = guard(q_next)                    # joint range and rate limit, always
+    q_next = limits(q_next)                   # finite, rate, range, grip box: always
     hand.command(q_next)
 
 Phases, timed from measurement timestamps: ``settle`` (hold the grip) ->
@@ -18,32 +18,44 @@ A supervisor ends the run early and leaves the hand holding still when
 * the sensor is stale: no valid measurement for ``stale_periods`` periods -> "aborted";
 * the tracking error (as measured) stays above ``diverge_mm`` for ``diverge_s``,
   or the hand reports the pen lost -> "diverged";
-* the user interrupts (Ctrl-C) -> "aborted".
+* a command is not finite (NaN/inf) -> "aborted" (:mod:`jacctl.limits`);
+* a plugin's linear algebra fails (a singular matrix) -> "aborted";
+* the user interrupts (Ctrl-C) -> "aborted", and the KeyboardInterrupt goes on to the caller
+  after the hand is held and closed.
+
+Every step is handed to ``on_step`` (the run folder's log, user callbacks); the loop
+itself keeps no rows, so its memory does not grow with the run's length.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .config import param
+from .errors import JacctlError
 from .excitation import CatmullRomSweep
 from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, Task
+from .limits import UnsafeCommand, apply_limits, default_limits
 
 PHASES = ("settle", "excite", "track")
+MAX_PERIOD_S = 1.0  # a sensor slower than 1 Hz cannot close the loop
+MAX_SEED = 2**63 - 1  # TOML integers are signed 64-bit
 
 
 @dataclass(frozen=True)
 class RunConfig:
     """Settings of the loop itself (``--set run.field=value``)."""
 
-    seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)", "[0, inf)")
+    seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)",
+                      f"[0, {MAX_SEED}]")
     settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, inf)")
     sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, inf)")
     excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
-    duration: float = param(0.0, "tracking time (s); 0 = the task's own duration", "[0, inf)")
+    duration: float = param(0.0, "tracking time (s); 0 = the task's own duration",
+                            "[0, 28800]")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
     diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
                              "(0, inf)")
@@ -60,7 +72,8 @@ class RunConfig:
 
 @dataclass
 class Step:
-    """One logged control step. Vectors are full 3-D tips and N-joint commands."""
+    """One logged control step. Vectors are full 3-D tips and N-joint commands; each Step
+    owns its arrays (copies), so a callback may keep it."""
 
     t: float
     phase: int
@@ -76,23 +89,20 @@ class Step:
 
 @dataclass
 class Outcome:
+    """How a run ended. ``info`` is set once the hand is open (the run has started)."""
+
     status: str = "completed"
     reason: str = ""
     steps: int = 0
     tracking_s: float = 0.0
     info: HandInfo | None = None
-    rows: list[Step] = field(default_factory=list)
 
 
-def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float) -> np.ndarray:
-    """Safety layer applied to every command: rate limit, then joint range (and the grip
-    box around q_grip, when the hand has one)."""
-    step = np.clip(q_next - q_cmd, -info.max_rate * dt, info.max_rate * dt)
-    lower, upper = info.lower, info.upper
-    if info.grip_box is not None:
-        lower = np.maximum(lower, info.q_grip - info.grip_box)
-        upper = np.minimum(upper, info.q_grip + info.grip_box)
-    return np.clip(q_cmd + step, lower, upper)
+def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float,
+          period: float | None = None) -> np.ndarray:
+    """The loop's safety limits for ``info`` applied to one command (see
+    :mod:`jacctl.limits`): finite, rate (over ``min(dt, period)``), range, grip box."""
+    return apply_limits(default_limits(info, period), q_next, q_cmd, dt)
 
 
 class Loop:
@@ -112,6 +122,12 @@ class Loop:
         self.hand, self.sensor, self.estimator = hand, sensor, estimator
         self.controller, self.task, self.cfg = controller, task, run
         self.on_step, self.progress = on_step, progress
+        self.outcome = Outcome()
+        self.limits: list = []
+
+    def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
+        """This run's limits (built when the hand opens) applied to one command."""
+        return apply_limits(self.limits, np.asarray(q_next, float), q_cmd, dt)
 
     @property
     def total_s(self) -> float:
@@ -122,17 +138,38 @@ class Loop:
         return self.cfg.duration or self.task.duration
 
     def run(self) -> Outcome:
-        cfg, hand, out = self.cfg, self.hand, Outcome()
+        """Run to the end; ``self.outcome`` says how far it got even when this raises.
+
+        Ctrl-C (KeyboardInterrupt) and errors are re-raised after the hand is held and
+        closed; a non-finite command or a failed linear solve ends the run "aborted".
+        """
+        cfg, hand, out = self.cfg, self.hand, self.outcome
+        period = float(self.sensor.period)
+        if not 0 < period <= MAX_PERIOD_S:
+            raise JacctlError(f"sensor period {period:g} s: the loop needs at least one "
+                              f"update every {MAX_PERIOD_S:g} s (raise sensor.rate)")
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
         self.sensor.check(hand)
-        info = self.info = out.info = hand.open(np.random.default_rng(seeds[0]))
+        info = self.info = hand.open(np.random.default_rng(seeds[0]))
+        out.info = info
         try:
+            self.limits = default_limits(info, period, hand.limits(info))
             self.sensor.open(hand, np.random.default_rng(seeds[1]))
             self._run(info, out)
         except KeyboardInterrupt:
             out.status, out.reason = "aborted", "interrupted by the user"
+            raise
+        except UnsafeCommand as exc:
+            out.status, out.reason = "aborted", f"unsafe command: {exc}"
+        except np.linalg.LinAlgError as exc:
+            out.status, out.reason = "aborted", (
+                f"numerical failure ({exc}) in the estimator or controller; hand held still"
+                " (a damping such as controller.eps of 0 leaves J J^T singular)")
+        except JacctlError as exc:
+            out.status, out.reason = "aborted", str(exc)
+            raise
         except BaseException as exc:
-            out.status, out.reason = "aborted", f"error: {exc!r}"
+            out.status, out.reason = "aborted", f"error: {type(exc).__name__}: {exc}"
             raise
         finally:
             hand.hold()
@@ -206,17 +243,16 @@ class Loop:
                     est.J, x[axes], x_ref[axes], xdot_ref[axes], q_cmd, q, dt
                 )
             last_phase = phase
-            q_new = guard(np.asarray(q_next, float), q_cmd, info, dt) if dt > 0 else q_cmd
+            q_new = self.guard(q_next, q_cmd, dt) if dt > 0 else q_cmd
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
 
             truth = m.truth if m.truth is not None else hand.true_tip()
             step = Step(
-                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x,
-                x_true=np.full(3, np.nan) if truth is None else np.asarray(truth, float),
-                q=q, q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
+                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x.copy(),
+                x_true=np.full(3, np.nan) if truth is None else np.array(truth, float),
+                q=np.array(q, float), q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
             )
-            out.rows.append(step)
             out.steps += 1
             if self.on_step:
                 self.on_step(step)

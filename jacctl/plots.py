@@ -19,29 +19,21 @@ so it leaves the caller's matplotlib state alone.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
+
+from .runlog import load_run
+from .runlog import read_steps as _read_steps
 
 _COLS = ["t", "phase", "x_ref_x", "x_ref_y", "x_ref_z", "x_x", "x_y", "x_z",
          "x_true_x", "x_true_y", "x_true_z"]
 
 
 def read_steps(path: str | Path) -> dict[str, np.ndarray]:
-    """The columns :func:`write_figures` needs, skipping a torn last line."""
-    path = Path(path)
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        lines = f.read().splitlines()
-    idx = [header.index(c) for c in _COLS if c in header]
-    names = [c for c in _COLS if c in header]
-    ncomma = len(header) - 1
-    good = [ln for ln in lines if ln.count(",") == ncomma]
-    if not good:
-        return {c: np.zeros(0) for c in names}
-    data = np.loadtxt(good, delimiter=",", usecols=idx, ndmin=2)
-    return {c: data[:, i] for i, c in enumerate(names)}
+    """The columns :func:`write_figures` needs, tracking rows only (a torn last line is
+    skipped)."""
+    return _read_steps(path, _COLS, phase=2)[0]
 
 
 def _tracking(steps: dict) -> dict:
@@ -253,16 +245,11 @@ def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path
     Returns the files written; none when the folder has no ``steps.csv``.
     """
     run_dir = Path(run_dir)
-    steps_path = run_dir / "steps.csv"
-    if not steps_path.is_file():
+    if not (run_dir / "steps.csv").is_file():
         return []
-    summary = {}
-    if (run_dir / "summary.json").is_file():
-        try:
-            summary = json.loads((run_dir / "summary.json").read_text())
-        except (OSError, ValueError):
-            summary = {}
-    tr = _tracking(read_steps(steps_path))
+    run = load_run(run_dir, _COLS, phase=2)
+    summary = run.summary
+    tr = _tracking(run.steps)
     out = [_path_figure(tr, summary, run_dir / "path.png"),
            _error_figure(tr, summary, run_dir / "error.png", window)]
     if summary.get("letters"):

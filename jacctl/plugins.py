@@ -72,6 +72,12 @@ class _Specs:
     def jacctl_commands(self) -> list:
         """Return click commands to add to the ``jacctl`` command line (e.g. ``calibrate``)."""
 
+    @hookspec
+    def jacctl_step(self, step, parts) -> None:
+        """Called after every logged control step of every run (the run folder's own
+        ``steps.csv`` is written through this hook, first). ``step``: the
+        :class:`jacctl.Step`; ``parts``: ``{kind: plugin instance}`` of the run."""
+
 
 class PluginManager:
     """Discovers plugins through entry points and builds them by kind and name."""
@@ -97,6 +103,14 @@ class PluginManager:
     def register(self, module: Any, name: str | None = None) -> None:
         """Register an in-process plugin module or object (mainly for tests and notebooks)."""
         self._pm.register(module, name=name)
+
+    def unregister(self, module: Any) -> None:
+        if self._pm.is_registered(module):
+            self._pm.unregister(module)
+
+    def step(self, step, parts: dict[str, Any]) -> None:
+        """Call every ``jacctl_step`` implementation with one logged step."""
+        self._pm.hook.jacctl_step(step=step, parts=parts)
 
     def all(self) -> dict[str, dict[str, Plugin]]:
         """Every plugin by kind and name. Two plugins claiming one name is an error."""

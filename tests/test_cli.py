@@ -102,8 +102,7 @@ def test_no_camera_is_one_line_before_the_hand_moves(tmp_path):
     assert r.returncode == 2
     last = r.stderr.strip().splitlines()[-1]
     assert last == "error: no camera attached: /dev/video99 does not exist"
-    s = json.loads((tmp_path / "r" / "summary.json").read_text())
-    assert s["status"] == "aborted" and s["steps"] == 0  # nothing ran, the summary says why
+    assert not (tmp_path / "r").exists()  # the run never started: no folder is left
 
 
 def test_disturb_shorthand_maps_onto_config_fields():

@@ -54,7 +54,7 @@ def test_proportional_step_moves_the_tip_toward_the_reference(J):
     np.testing.assert_allclose(J @ q, 5.0 * (x_ref - x) * 0.02, rtol=1e-9)
 
 
-def test_rate_clip_low_pass_and_joint_range(J):
+def test_rate_clip_and_low_pass_leave_the_joint_range_to_the_loop(J):
     dt = 0.02
     c = make(kp=1e4, smoothing=0.2, max_rate=0.5, k_pb=0.0)
     x_ref = np.array([0.01, 0.0])
@@ -66,10 +66,13 @@ def test_rate_clip_low_pass_and_joint_range(J):
     dq2 = q2 - q1
     raw = np.sign(dq2) * 0.5 * dt  # still saturated, same direction
     np.testing.assert_allclose(dq2[np.abs(dq2) > 1e-6], (0.8 * raw + 0.2 * q1)[np.abs(dq2) > 1e-6])
-    # the joint range is never left
+    # the joint range is the loop's limit (jacctl.limits), not clipped a second time here
     q = np.full(6, 0.999)
     out = c.step(J, np.zeros(2), x_ref, np.zeros(2), q, q, dt)
-    assert np.all(out <= 1.0) and np.all(out >= -1.0)
+    assert np.any(out > 1.0)
+    from jacctl.loop import guard
+
+    assert np.all(np.abs(guard(out, q, c.info, dt)) <= 1.0)
 
 
 def test_integral_is_clamped(J):

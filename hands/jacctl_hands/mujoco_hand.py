@@ -181,7 +181,7 @@ class MujocoHand(SimulatedHand):
         return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
 
     def true_tip(self):
-        return self.data.site_xpos[self.tip_id]
+        return self.data.site_xpos[self.tip_id].copy()
 
     def pen_held(self) -> bool:
         if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:

@@ -26,13 +26,12 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from jacctl import JacctlError
+from jacctl import JacctlError, load_run
 
 N_WINDOWS = 6
 UPWARD_FRACTION = 0.25  # a trend is 'upward' only if it adds this much of the mean
@@ -40,27 +39,18 @@ UPWARD_FRACTION = 0.25  # a trend is 'upward' only if it adds this much of the m
 
 # ----------------------------------------------------------------------------- reading
 
-def read_steps(path: str | Path, prefixes=("t", "phase", "x_ref_", "x_", "x_true_", "J_")):
-    """The columns of ``steps.csv`` whose names start with ``prefixes`` (exact for names
-    without a trailing underscore); a torn last line is skipped."""
+COLUMNS = ("t", "phase", "x_ref_*", "x_x", "x_y", "x_z", "x_true_*", "J_*")
+
+
+def read_steps(path: str | Path, columns=COLUMNS) -> dict[str, np.ndarray]:
+    """The tracking rows of a run folder's ``steps.csv`` (``jacctl.load_run``; names, or
+    ``"J_*"`` for a prefix); a torn last line is skipped."""
     path = Path(path)
-    if path.is_dir():
-        path = path / "steps.csv"
-    if not path.is_file():
-        raise JacctlError(f"{path} does not exist: not a run folder")
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        lines = f.read().splitlines()
-    keep = [i for i, c in enumerate(header)
-            if any(c == p or (p.endswith("_") and c.startswith(p)) for p in prefixes)]
-    names = [header[i] for i in keep]
-    ncomma = len(header) - 1
-    if lines and lines[-1].count(",") != ncomma:
-        lines = lines[:-1]
-    if not lines:
-        return {c: np.zeros(0) for c in names}
-    data = np.loadtxt(lines, delimiter=",", usecols=keep, ndmin=2)
-    return {c: data[:, i] for i, c in enumerate(names)}
+    if path.is_file():
+        path = path.parent
+    if not (path / "steps.csv").is_file():
+        raise JacctlError(f"{path / 'steps.csv'} does not exist: not a run folder")
+    return load_run(path, columns, phase=2).steps
 
 
 def jacobians(steps: dict[str, np.ndarray]) -> tuple[str, tuple[str, ...], np.ndarray]:
@@ -215,13 +205,9 @@ def analyse_run(run_dir: str | Path, n_windows: int = N_WINDOWS) -> dict[str, An
 
 
 def _summary(run_dir: Path) -> dict:
-    p = run_dir / "summary.json"
-    if not p.is_file():
+    if not (run_dir / "summary.json").is_file():
         raise JacctlError(f"{run_dir} has no summary.json: not a finished run folder")
-    try:
-        return json.loads(p.read_text())
-    except ValueError as exc:
-        raise JacctlError(f"{p} is not valid JSON: {exc}") from None
+    return load_run(run_dir, steps=False).summary
 
 
 # ----------------------------------------------------------------------------- figures
@@ -404,11 +390,7 @@ def report_run(run_dir: str | Path, out: str | Path, n_windows: int = N_WINDOWS)
 # ----------------------------------------------------------------------------- many runs
 
 def _config(run_dir: Path) -> dict:
-    p = run_dir / "config.toml"
-    if not p.is_file():
-        return {}
-    with open(p, "rb") as f:
-        return tomllib.load(f)
+    return load_run(run_dir, steps=False).config
 
 
 def _flat(cfg: dict) -> dict[str, Any]:
@@ -449,7 +431,7 @@ def ablate_records(folder: Path) -> tuple[dict, list[dict]]:
         rec = {"condition": job["condition"], "seed": job["seed"], "path": str(path),
                "also": job.get("also", [])}
         if (path / "summary.json").is_file():
-            rec["summary"] = json.loads((path / "summary.json").read_text())
+            rec["summary"] = load_run(path, steps=False).summary
         else:
             rec["error"] = "no summary.json (the run did not finish)"
         records.append(rec)

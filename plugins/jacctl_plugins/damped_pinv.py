@@ -10,8 +10,8 @@ Damped right pseudo-inverse with a posture term through its approximate nullspac
     dq = (J+ v + k_pb N (q0 - q)) dt
 
 then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
-dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper),
-integration into the absolute command, and the joint-range clip.
+dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
+integration into the absolute command (the joint range is the loop's limit).
 
 ``q`` in the posture term is the last *command* by default (everything lives in
 command space, and soft servos under grip load sit away from their targets);
@@ -74,7 +74,7 @@ class DampedPinvController(Controller):
         dq = np.minimum(np.maximum(dq, -lim), lim)
         dq = (1.0 - c.smoothing) * dq + c.smoothing * self.dq_prev
         self.dq_prev = dq
-        return np.minimum(np.maximum(q_cmd + dq, self.info.lower), self.info.upper)
+        return q_cmd + dq  # the joint range is the loop's limit (jacctl.limits)
 
 
 @hookimpl
