@@ -117,3 +117,49 @@ def test_disturb_shorthand_maps_onto_config_fields():
         parse_disturb("shove:1")
     with pytest.raises(JacctlError, match=r"expected push:T:FX,FY,FZ\[:DUR\]"):
         parse_disturb("push:5")
+
+
+def _main(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    return e.value.code, capsys.readouterr().err.strip().splitlines()
+
+
+@pytest.mark.parametrize(
+    "args, toml, expected",
+    [
+        (["--seed", "99999999999999999999"], None, "run.seed=99999999999999999999 is out of range"),
+        (["--set", "run.seed=1e400"], None, "run.seed='1e400': expected an integer"),
+        (["--set", "hand.push_force=nan,0,0"], None, "expected a finite number"),
+        (["--set", "sensor.rate=1e-9"], None, "the loop needs at least one update every 1 s"),
+        ([], b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", "is not a TOML text file"),
+        ([], b"[hand]\npush_force = 5\n", "hand.push_force=5: expected a list"),
+        ([], b"[run]\nduration = 1e9\n", "run.duration=1000000000.0 is out of range"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_folder(tmp_path, capsys, args, toml, expected):
+    if toml is not None:
+        (tmp_path / "c.toml").write_bytes(toml)
+        args = [*args, "--config", str(tmp_path / "c.toml")]
+    code, err = _main(["run", *args, "--out", str(tmp_path / "r"), "--quiet"], capsys)
+    errors = [ln for ln in err if not ln.startswith("jacctl run: ")]  # the banner
+    assert code == 2 and len(errors) == 1 and expected in errors[0], err
+    assert not (tmp_path / "r").exists()
+
+
+def test_an_unwritable_out_is_one_line(tmp_path, capsys, monkeypatch):
+    import jacctl.runlog as rl
+
+    real = rl.os.open
+
+    def deny(path, *a, **kw):  # as a read-only folder does (root ignores the mode bits)
+        if str(path).startswith(str(tmp_path / "ro")):
+            raise PermissionError(13, "Permission denied")
+        return real(path, *a, **kw)
+
+    (tmp_path / "ro").mkdir()
+    monkeypatch.setattr(rl.os, "open", deny)
+    code, err = _main(["run", "--out", str(tmp_path / "ro"), "--quiet"], capsys)
+    assert code == 2 and err[-1:] == [f"error: cannot write to run folder {tmp_path / 'ro'}: "
+                                 "Permission denied"]
+    assert list((tmp_path / "ro").iterdir()) == []

@@ -41,16 +41,20 @@ def test_stale_sensor_holds_the_hand_and_aborts(tmp_path):
     assert (tmp_path / "r" / "config.toml").exists()
 
 
-def test_ctrl_c_aborts_and_keeps_the_log(tmp_path):
+def test_ctrl_c_aborts_keeps_the_log_and_goes_on_to_the_caller(tmp_path):
     def progress(t, total, phase, err):
         if t > 5.0:
             raise KeyboardInterrupt
 
-    res = jacctl.run(out=tmp_path / "r", progress=progress)
-    assert res.summary["status"] == "aborted"
-    assert "interrupted" in res.summary["reason"]
+    with pytest.raises(KeyboardInterrupt):  # a script looping over runs stops here
+        jacctl.run(out=tmp_path / "r", progress=progress)
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["status"] == "aborted"
+    assert "interrupted" in s["reason"]
     steps = load_steps(tmp_path / "r")
     assert steps["t"].max() == pytest.approx(5.0, abs=0.05)
+    assert s["steps"] == len(steps["t"]) > 200
+    assert not (tmp_path / "r" / ".lock").exists()
     # the hand was left holding its last command
-    hand_ctrl = res.outcome.rows[-1].q_cmd
+    hand_ctrl = np.array([v[-1] for k, v in steps.items() if k.startswith("q_cmd_")])
     assert np.all(np.isfinite(hand_ctrl))
