@@ -43,6 +43,7 @@ from .limits import UnsafeCommand, apply_limits, default_limits
 PHASES = ("settle", "excite", "track")
 MAX_PERIOD_S = 1.0  # a sensor slower than 1 Hz cannot close the loop
 MAX_SEED = 2**63 - 1  # TOML integers are signed 64-bit
+MAX_TRACKING_S = 8 * 3600.0  # one run's tracking time
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,7 @@ class RunConfig:
     sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, inf)")
     excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
     duration: float = param(0.0, "tracking time (s); 0 = the task's own duration",
-                            "[0, 28800]")
+                            f"[0, {MAX_TRACKING_S:.0f}]")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
     diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
                              "(0, inf)")
@@ -148,6 +149,9 @@ class Loop:
         if not 0 < period <= MAX_PERIOD_S:
             raise JacctlError(f"sensor period {period:g} s: the loop needs at least one "
                               f"update every {MAX_PERIOD_S:g} s (raise sensor.rate)")
+        if not 0 < self.tracking_s <= MAX_TRACKING_S:
+            raise JacctlError(f"tracking time {self.tracking_s:g} s: allowed (0, "
+                              f"{MAX_TRACKING_S:.0f}] s")
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
         self.sensor.check(hand)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))

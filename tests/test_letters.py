@@ -139,3 +139,12 @@ def test_repeat_writes_the_text_several_times_in_one_run():
         t.reset(np.zeros(3), reach)
     assert [ch for _, ch in thrice.letters] == ["A", "B"] * 3
     assert thrice.duration > 2.5 * once.duration
+
+
+def test_letters_and_tracking_time_are_bounded():
+    from jacctl_tasks.letters import MAX_LETTERS
+
+    with pytest.raises(jacctl.JacctlError, match=f"at most {MAX_LETTERS} are allowed"):
+        LettersTask(LettersTask.Config(text="AB", repeat=MAX_LETTERS // 2 + 1))
+    with pytest.raises(jacctl.JacctlError, match="at most 28800 s of tracking"):
+        LettersTask(LettersTask.Config(text="I" * 50, height=0.1, speed=1e-5))

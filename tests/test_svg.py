@@ -187,3 +187,22 @@ def test_arcs_stay_exact_under_skew_and_reflection(tmp_path, transform):
     assert ang.min() > -1e-6 and ang.max() < 90 + 1e-6  # the quarter from 0 to 90 degrees
     mid = np.degrees(np.arctan2(*(back[len(back) // 2] - (1, 2))[::-1]))
     assert 30 < mid < 60
+
+
+def test_work_a_drawing_asks_for_is_bounded(tmp_path):
+    from jacctl_tasks.paths import MAX_SEGMENTS
+
+    many = tmp_path / "many.svg"
+    d = "M 0 0 " + " ".join(f"L {i % 7} {i % 5}" for i in range(MAX_SEGMENTS + 1))
+    many.write_text(f'<svg xmlns="http://www.w3.org/2000/svg"><path d="{d}"/></svg>')
+    with pytest.raises(jacctl.JacctlError, match=f"more than {MAX_SEGMENTS} segments"):
+        SvgTask(SvgTask.Config(file=str(many)))
+    huge = tmp_path / "huge.svg"  # 1e9 px at its physical size: 264 km of path
+    huge.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="1000000000" '
+                    'height="10"><path d="M 0 0 L 1000000000 0"/></svg>')
+    with pytest.raises(jacctl.JacctlError, match="the path is .* m long: at most 30 m"):
+        SvgTask(SvgTask.Config(file=str(huge), size=0))
+    big = tmp_path / "big.svg"
+    big.write_bytes(b" " * 5_000_001)
+    with pytest.raises(jacctl.JacctlError, match="at most 5 MB"):
+        SvgTask(SvgTask.Config(file=str(big)))

@@ -25,7 +25,7 @@ class CircleTask(Task):
     class Config:
         radius: float = param(0.005, "radius (m)", "(0, 0.1]")
         speed: float = param(0.001, "tangential speed (m/s)", "(0, 0.1]")
-        duration: float = param(90.0, "tracking time (s)", "(0, inf)")
+        duration: float = param(90.0, "tracking time (s)", "(0, 28800]")
         direction: str = param("ccw", "direction seen from above", choices=("ccw", "cw"))
 
     def __init__(self, config: Config = Config()):

@@ -76,6 +76,7 @@ from jacctl import JacctlError, Plugin, hookimpl, param
 from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, place
 
 ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+MAX_LETTERS = 2000  # letters in one run (text x repeat); the alphabet takes ~9 min at 1 mm/s
 
 # A small path language for the glyphs: M x y | L x y | C x1 y1 x2 y2 x y |
 # E cx cy rx ry a0 a1 (elliptic arc, degrees, counter-clockwise when a1 > a0; it starts
@@ -202,6 +203,10 @@ class LettersTask(PathTask):
             )
         if not config.text.strip():
             raise JacctlError("task.text is empty: give at least one letter")
+        n = sum(ch != " " for ch in config.text) * config.repeat
+        if n > MAX_LETTERS:
+            raise JacctlError(f"task.text x task.repeat is {n} letters; at most {MAX_LETTERS} "
+                              "are allowed in one run")
         self.text = " ".join([config.text] * config.repeat)
         self.letters = [(i, ch.upper()) for i, ch in enumerate(self.text) if ch != " "]
         super().__init__(config)

@@ -27,6 +27,11 @@ paper plane, in metres. :class:`PathTask` turns it into a reference:
 Segments are sampled every ``STEP`` (5 um) of arc length into a table of points
 and unit tangents (analytic where known); x* is interpolated linearly in arc
 length, the tangent likewise and renormalised.
+
+Bounds on the work a drawing may ask for, each refused with one line before the hand
+moves: at most ``MAX_SEGMENTS`` (10 000) segments, ``MAX_SAMPLES`` (6 000 000) table
+samples (30 m of path; the table holds 40 bytes a sample) and ``MAX_TRACKING_S``
+(8 h) of tracking.
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ from jacctl import JacctlError, Task, param
 
 STEP = 5e-6  # arc-length sampling of the reference table (m)
 _EPS = 1e-9  # segments shorter than this (m) are dropped
+MAX_SEGMENTS = 10_000
+MAX_SAMPLES = 6_000_000
+MAX_TRACKING_S = 8 * 3600.0
 
 
 # ----------------------------------------------------------------------------- segments
@@ -198,9 +206,21 @@ class Drawing:
         return [s for g in self.groups for s in g]
 
 
+def check_segments(n: int, what: str = "path") -> None:
+    if n > MAX_SEGMENTS:
+        raise JacctlError(f"{what}: {n} segments; at most {MAX_SEGMENTS} are allowed")
+
+
 def bbox(strokes: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
-    pts = np.vstack([s.sample(1024) for s in strokes])
-    return pts.min(axis=0), pts.max(axis=0)
+    """Bounding box of the strokes (1024 samples a segment, one segment at a time)."""
+    check_segments(sum(len(s.segments) for s in strokes))
+    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    u = np.linspace(0.0, 1.0, 1025)
+    for st in strokes:
+        for seg in st.segments:
+            p = seg.point(u)
+            lo, hi = np.minimum(lo, p.min(axis=0)), np.maximum(hi, p.max(axis=0))
+    return lo, hi
 
 
 def normalise(strokes: list[Stroke], size: float) -> list[Stroke]:
@@ -302,10 +322,21 @@ class Trajectory:
                 chain.append((Line(pos, st.start()), False, None))
             chain += [(seg, True, st.label) for seg in st.segments]
             pos = st.end()
+        check_segments(len(chain))
+        lengths = [seg.length() for seg, _, _ in chain]
+        samples = sum(max(8, math.ceil(L / STEP)) + 1 for L in lengths if L >= _EPS)
+        total = math.fsum(lengths)
+        if samples > MAX_SAMPLES or not math.isfinite(total):
+            raise JacctlError(f"the path is {total:.3g} m long: at most "
+                              f"{MAX_SAMPLES * STEP:g} m ({MAX_SAMPLES} samples of "
+                              f"{STEP * 1e6:g} um) are allowed; make it smaller")
+        if total / self.speed > MAX_TRACKING_S:
+            raise JacctlError(f"the path takes {total / self.speed:.0f} s at "
+                              f"{self.speed:g} m/s: at most {MAX_TRACKING_S:.0f} s of "
+                              "tracking are allowed")
         P, T, S, joints, kinds = [], [], [], [], []
         s_tot, last_t = 0.0, None
-        for seg, draw, label in chain:
-            L = seg.length()
+        for (seg, draw, label), L in zip(chain, lengths):
             if L < _EPS:
                 continue
             n = max(8, math.ceil(L / STEP))

@@ -17,8 +17,10 @@ Beziers are kept exactly (quadratics become cubics), elliptic arcs stay exact ar
   keeps the file's physical size (user units at 96 per inch, after its units).
 
 Placement and timing as for every path task (:mod:`jacctl_tasks.paths`). A missing,
-empty, malformed or pathless file, an unknown ``path_id`` or a drawing that cannot
-fit raises :class:`jacctl.JacctlError` with one line, before the hand moves.
+empty, malformed or pathless file, an unknown ``path_id``, a file over ``MAX_BYTES``
+(5 MB) or with more than ``paths.MAX_SEGMENTS`` (10 000) segments, or a drawing whose
+path exceeds the path bounds raises :class:`jacctl.JacctlError` with one line, before
+the hand moves.
 """
 
 from __future__ import annotations
@@ -31,9 +33,12 @@ import numpy as np
 
 from jacctl import JacctlError, Plugin, hookimpl, param
 
-from .paths import Arc, Cubic, Curve, Drawing, Line, PathConfig, PathTask, Stroke, normalise
+from .paths import (
+    MAX_SEGMENTS, Arc, Cubic, Curve, Drawing, Line, PathConfig, PathTask, Stroke, normalise,
+)
 
 PX = 0.0254 / 96  # one SVG user unit (CSS pixel) in metres
+MAX_BYTES = 5_000_000
 _D_CHARS = re.compile(r"^[MmZzLlHhVvCcSsQqTtAa0-9eE.,+\-\s]*$")
 
 
@@ -84,6 +89,9 @@ def load_strokes(file: str | Path, path_id: str = "") -> list[Stroke]:
         raise JacctlError("task svg needs a file: set task.file=drawing.svg")
     if not path.is_file():
         raise JacctlError(f"svg file {path} does not exist")
+    if path.stat().st_size > MAX_BYTES:
+        raise JacctlError(f"svg file {path} is {path.stat().st_size / 1e6:.1f} MB; at most "
+                          f"{MAX_BYTES / 1e6:g} MB are allowed")
     try:
         doc = se.SVG.parse(str(path), reify=True)
         elements = list(doc.elements()) if doc is not None else []
@@ -100,6 +108,7 @@ def load_strokes(file: str | Path, path_id: str = "") -> list[Stroke]:
             known = ", ".join(ids[:10]) or "none"
             raise JacctlError(f"svg file {path} has no shape with id {path_id!r} (ids: {known})")
     strokes: list[Stroke] = []
+    n_segments = 0
     for e in shapes:
         name = e.id or type(e).__name__.lower()
         if isinstance(e, se.Path):
@@ -125,6 +134,10 @@ def load_strokes(file: str | Path, path_id: str = "") -> list[Stroke]:
                 continue
             if isinstance(s, se.Close):
                 s = se.Line(s.start, s.end)
+            n_segments += 1
+            if n_segments > MAX_SEGMENTS:
+                raise JacctlError(f"svg file {path} has more than {MAX_SEGMENTS} segments; "
+                                  "simplify the drawing")
             seg = _segment(s, se)
             if seg.length() > 1e-9:
                 subpaths[-1].append(seg)
