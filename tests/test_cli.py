@@ -80,6 +80,7 @@ def test_third_party_task_package_runs_through_the_cli(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "sq" / "summary.json").read_text())
     assert s["task"] == "square" and s["status"] == "completed"
+    assert s["steps_seen"] == s["steps"] > 1000  # its jacctl_step hook saw every step
     assert s["metrics"]["mean_xy_mm"] < 0.5
     assert "mean_xy_mm" in r.stdout  # the metrics table
 

@@ -1,6 +1,8 @@
 """A third-party jacctl task: a square of side ``side`` traced at constant speed.
 
-It starts at the tip and runs counter-clockwise: +x, +y, -x, -y.
+It starts at the tip and runs counter-clockwise: +x, +y, -x, -y. The package also
+implements the per-step hook ``jacctl_step``: during a square run it counts the steps it
+sees, and the task reports the count in summary.json (``steps_seen``).
 """
 
 from dataclasses import dataclass
@@ -23,6 +25,7 @@ class SquareTask(Task):
 
     def __init__(self, config=Config()):
         self.config = config
+        self.steps_seen = 0
 
     def reset(self, x0, reach=None):
         self.x0 = np.asarray(x0, float).copy()
@@ -38,7 +41,17 @@ class SquareTask(Task):
     def duration(self):
         return self.config.duration
 
+    def summary(self, t, x_ref, x):
+        return {"steps_seen": self.steps_seen}
+
 
 @hookimpl
 def jacctl_plugins():
     return [Plugin("task", "square", SquareTask)]
+
+
+@hookimpl
+def jacctl_step(step, parts):
+    """Called by jacctl after every logged step of every run."""
+    if isinstance(parts["task"], SquareTask):
+        parts["task"].steps_seen += 1
