@@ -262,17 +262,27 @@ def provenance(command: list[str] | None = None) -> dict[str, Any]:
             versions[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
             versions[dist] = None
-    git = None
-    here = Path(__file__).resolve().parent
-    try:
-        r = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                           text=True, timeout=5)
-        if r.returncode == 0:
-            git = r.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        pass
     return {"versions": versions, "command": list(sys.argv if command is None else command),
-            "git_revision": git}
+            "git_revision": git_revision(Path(__file__).resolve().parent.parent)}
+
+
+def git_revision(root: Path) -> str | None:
+    """HEAD of the git checkout whose top level is ``root`` (``-dirty`` when tracked files
+    changed), or None: jacctl installed from a wheel, or no git."""
+    def git(*args):
+        r = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
+                           timeout=5)
+        return r.stdout.strip() if r.returncode == 0 else None
+
+    try:
+        top = git("rev-parse", "--show-toplevel")
+        if top is None or Path(top).resolve() != root.resolve():
+            return None  # not jacctl's own checkout (a venv inside another repository)
+        rev = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+        return None if rev is None else rev + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
 
 
 def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,

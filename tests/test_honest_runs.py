@@ -190,3 +190,19 @@ def test_two_runs_without_out_get_their_own_folders(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     a, b = RunFolder.create(None, "same"), RunFolder.create(None, "same")
     assert a.path != b.path and a.path.is_dir() and b.path.is_dir()
+
+
+def test_the_summary_records_versions_command_and_revision(tmp_path):
+    import platform
+    import subprocess
+    from pathlib import Path
+
+    s = run(tmp_path).summary
+    assert s["versions"]["python"] == platform.python_version()
+    assert s["versions"]["numpy"] == np.__version__ and s["versions"]["jacctl"]
+    assert isinstance(s["command"], list) and s["command"]
+    root = Path(jacctl.__file__).resolve().parent.parent
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                          text=True)
+    if head.returncode == 0 and (root / ".git").exists():
+        assert s["git_revision"].startswith(head.stdout.strip())

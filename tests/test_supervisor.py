@@ -7,7 +7,7 @@ import pytest
 
 import jacctl
 from jacctl import Measurement, Plugin, PluginManager, hookimpl
-from jacctl.runlog import load_steps
+
 from jacctl_plugins.ground_truth import GroundTruthSensor
 
 pytestmark = pytest.mark.slow
@@ -35,7 +35,7 @@ def test_stale_sensor_holds_the_hand_and_aborts(tmp_path):
     assert s["status"] == "aborted"
     assert "stale" in s["reason"] and "held" in s["reason"]
     # the log survived and stops where the sensor died
-    steps = load_steps(tmp_path / "r")
+    steps = jacctl.load_run(tmp_path / "r").steps
     assert 3.9 < steps["t"].max() < 4.0
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["status"] == "aborted"
     assert (tmp_path / "r" / "config.toml").exists()
@@ -51,7 +51,7 @@ def test_ctrl_c_aborts_keeps_the_log_and_goes_on_to_the_caller(tmp_path):
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["status"] == "aborted"
     assert "interrupted" in s["reason"]
-    steps = load_steps(tmp_path / "r")
+    steps = jacctl.load_run(tmp_path / "r").steps
     assert steps["t"].max() == pytest.approx(5.0, abs=0.05)
     assert s["steps"] == len(steps["t"]) > 200
     assert not (tmp_path / "r" / ".lock").exists()
