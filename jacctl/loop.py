@@ -157,7 +157,8 @@ class Loop:
         info = self.info = hand.open(np.random.default_rng(seeds[0]))
         out.info = info
         try:
-            self.limits = default_limits(info, period, hand.limits(info))
+            own = hand.limits(info) if hasattr(hand, "limits") else []
+            self.limits = default_limits(info, period, own)
             self.sensor.open(hand, np.random.default_rng(seeds[1]))
             self._run(info, out)
         except KeyboardInterrupt:
