@@ -174,19 +174,25 @@ class _RunLog:
 def execute(p: Plan, out: str | Path | None = None, progress=None,
             manager: PluginManager | None = None, parts: dict[str, Any] | None = None,
             figures: bool = True, on_step=None, overwrite: bool = False,
-            raise_interrupt: bool = True, command: list[str] | None = None) -> Result:
+            raise_interrupt: bool = True, command: list[str] | None = None,
+            announce=None) -> Result:
     """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder
     (config, step log, summary and, unless ``figures`` is False, the figures).
 
     ``on_step(step, parts)`` is called after every logged step, as is every installed
     ``jacctl_step`` hook. A run that never started (nothing was opened) leaves no folder
-    and its error goes on. Once the hand is open the folder and an honest summary are
+    and its error goes on; ``announce(path)`` is called once the folder is ready, just
+    before the hand opens. Once the hand is open the folder and an honest summary are
     always written; then Ctrl-C is re-raised (unless ``raise_interrupt`` is False, as the
     CLI does), a :class:`JacctlError` (a task's refusal, a full disk) ends the run
     "aborted" with its message, and any other exception (a bug) is re-raised.
     """
     pm = manager or PluginManager()
     parts = parts or build(p, pm)
+    loop_ = Loop(parts["hand"], parts["sensor"], parts["estimator"], parts["controller"],
+                 parts["task"], p.run, on_step=lambda step: pm.step(step, parts),
+                 progress=progress)
+    loop_.check()  # before any folder exists
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     folder = RunFolder.create(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}",
                               overwrite)
@@ -198,9 +204,8 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
         raise
     for part in parts.values():
         part.run_dir = path
-    loop_ = Loop(parts["hand"], parts["sensor"], parts["estimator"], parts["controller"],
-                 parts["task"], p.run, on_step=lambda step: pm.step(step, parts),
-                 progress=progress)
+    if announce is not None:
+        announce(path)
     hooks = [_RunLog(path / "steps.csv", loop_)] + ([_Callback(on_step)] if on_step else [])
     for h in hooks:
         pm.register(h)

@@ -128,15 +128,17 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrit
     pm = PluginManager()
     p = api.plan(names, config_file, overrides, pm)
     parts = api.build(p, pm)
-    click.echo(
-        f"jacctl run: hand={p.names['hand']} task={p.names['task']} sensor={p.names['sensor']} "
-        f"estimator={p.names['estimator']} controller={p.names['controller']} seed={p.run.seed}",
-        err=True,
-    )
+
+    def announce(path):  # only once the run can start: a refusal stays one line
+        click.echo(
+            f"jacctl run: hand={p.names['hand']} task={p.names['task']} "
+            f"sensor={p.names['sensor']} estimator={p.names['estimator']} "
+            f"controller={p.names['controller']} seed={p.run.seed}", err=True)
+
     progress = None if quiet else _Progress(sys.stderr)
     try:
         result = api.execute(p, out, progress, pm, parts=parts, figures=not no_figures,
-                             overwrite=overwrite, raise_interrupt=False)
+                             overwrite=overwrite, raise_interrupt=False, announce=announce)
     finally:
         if progress:
             progress.close()

@@ -138,13 +138,10 @@ class Loop:
     def tracking_s(self) -> float:
         return self.cfg.duration or self.task.duration
 
-    def run(self) -> Outcome:
-        """Run to the end; ``self.outcome`` says how far it got even when this raises.
-
-        Ctrl-C (KeyboardInterrupt) and errors are re-raised after the hand is held and
-        closed; a non-finite command or a failed linear solve ends the run "aborted".
-        """
-        cfg, hand, out = self.cfg, self.hand, self.outcome
+    def check(self) -> float:
+        """Refuse, before anything opens, what cannot run: a sensor slower than 1 Hz, a
+        tracking time outside (0, 8 h], a sensor that cannot serve this hand. Returns the
+        sensor's period."""
         period = float(self.sensor.period)
         if not 0 < period <= MAX_PERIOD_S:
             raise JacctlError(f"sensor period {period:g} s: the loop needs at least one "
@@ -152,8 +149,18 @@ class Loop:
         if not 0 < self.tracking_s <= MAX_TRACKING_S:
             raise JacctlError(f"tracking time {self.tracking_s:g} s: allowed (0, "
                               f"{MAX_TRACKING_S:.0f}] s")
+        self.sensor.check(self.hand)
+        return period
+
+    def run(self) -> Outcome:
+        """Run to the end; ``self.outcome`` says how far it got even when this raises.
+
+        Ctrl-C (KeyboardInterrupt) and errors are re-raised after the hand is held and
+        closed; a non-finite command or a failed linear solve ends the run "aborted".
+        """
+        cfg, hand, out = self.cfg, self.hand, self.outcome
+        period = self.check()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
-        self.sensor.check(hand)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))
         out.info = info
         try:

@@ -143,8 +143,7 @@ def test_bad_input_is_one_line_exit_2_and_no_folder(tmp_path, capsys, args, toml
         (tmp_path / "c.toml").write_bytes(toml)
         args = [*args, "--config", str(tmp_path / "c.toml")]
     code, err = _main(["run", *args, "--out", str(tmp_path / "r"), "--quiet"], capsys)
-    errors = [ln for ln in err if not ln.startswith("jacctl run: ")]  # the banner
-    assert code == 2 and len(errors) == 1 and expected in errors[0], err
+    assert code == 2 and len(err) == 1 and expected in err[0], err
     assert not (tmp_path / "r").exists()
 
 
@@ -161,6 +160,6 @@ def test_an_unwritable_out_is_one_line(tmp_path, capsys, monkeypatch):
     (tmp_path / "ro").mkdir()
     monkeypatch.setattr(rl.os, "open", deny)
     code, err = _main(["run", "--out", str(tmp_path / "ro"), "--quiet"], capsys)
-    assert code == 2 and err[-1:] == [f"error: cannot write to run folder {tmp_path / 'ro'}: "
+    assert code == 2 and err == [f"error: cannot write to run folder {tmp_path / 'ro'}: "
                                  "Permission denied"]
     assert list((tmp_path / "ro").iterdir()) == []
