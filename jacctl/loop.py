@@ -52,9 +52,10 @@ class RunConfig:
 
     seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)",
                       f"[0, {MAX_SEED}]")
-    settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, inf)")
-    sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, inf)")
-    excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
+    settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, 3600]")
+    sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, 3600]")
+    excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)",
+                                   "[0, 3600]")
     duration: float = param(0.0, "tracking time (s); 0 = the task's own duration",
                             f"[0, {MAX_TRACKING_S:.0f}]")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")

@@ -136,6 +136,7 @@ def _main(argv, capsys):
         ([], b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", "is not a TOML text file"),
         ([], b"[hand]\npush_force = 5\n", "hand.push_force=5: expected a list"),
         ([], b"[run]\nduration = 1e9\n", "run.duration=1000000000.0 is out of range"),
+        (["--set", "run.sweep_s=1e9"], None, "run.sweep_s=1000000000.0 is out of range"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_folder(tmp_path, capsys, args, toml, expected):
