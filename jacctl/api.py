@@ -234,7 +234,12 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
                             parts["hand"], parts["sensor"], path, command)
         folder.write_text("summary.json", json.dumps(summary, indent=2) + "\n")
         if figures:
-            write_figures(path)
+            try:
+                write_figures(path)
+            except OSError as exc:  # a full disk: the summary is written, say so in one line
+                raise JacctlError(f"cannot write the figures in {path}: {exc.strerror} "
+                                  f"(summary.json is written; status {outcome.status})") \
+                    from None
     finally:
         folder.release()
     if isinstance(error, KeyboardInterrupt):
