@@ -9,7 +9,7 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     estimator.update(dq / dt, (x - x_prev) / dt, qdot)   # excitation and tracking
     x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
     q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
-    q_next = guard(q_next)                     # joint range and rate limit, always
+    q_next = limits(q_next)                    # finite, rate, range, grip box: always
     hand.command(q_next); history.add(now(), q_next)
 
 ``q_eff(t)`` is the command in effect at t: the last one sent strictly before t.
@@ -28,7 +28,13 @@ A supervisor ends the run early and leaves the hand holding still when
   measurements older than ``stale_s`` -> "aborted";
 * the tracking error (as measured) stays above ``diverge_mm`` for ``diverge_s``,
   or the hand reports the pen lost -> "diverged";
-* the user interrupts (Ctrl-C) -> "aborted".
+* a command is not finite (NaN/inf) -> "aborted" (:mod:`jacctl.limits`);
+* a plugin's linear algebra fails (a singular matrix) -> "aborted";
+* the user interrupts (Ctrl-C) -> "aborted", and the KeyboardInterrupt goes on to the caller
+  after the hand is held and closed.
+
+Every step is handed to ``on_step`` (the run folder's log, user callbacks); the loop
+itself keeps no rows, so its memory does not grow with the run's length.
 """
 
 from __future__ import annotations
@@ -42,20 +48,27 @@ from .config import param
 from .errors import JacctlError
 from .excitation import CatmullRomSweep
 from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, SimulatedHand, Task
+from .limits import UnsafeCommand, apply_limits, default_limits
 from .timing import CommandHistory, TimingMeter
 
 PHASES = ("settle", "excite", "track")
+MAX_PERIOD_S = 1.0  # a sensor slower than 1 Hz cannot close the loop
+MAX_SEED = 2**63 - 1  # TOML integers are signed 64-bit
+MAX_TRACKING_S = 8 * 3600.0  # one run's tracking time
 
 
 @dataclass(frozen=True)
 class RunConfig:
     """Settings of the loop itself (``--set run.field=value``)."""
 
-    seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)", "[0, inf)")
-    settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, inf)")
-    sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, inf)")
-    excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)", "[0, inf)")
-    duration: float = param(0.0, "tracking time (s); 0 = the task's own duration", "[0, inf)")
+    seed: int = param(0, "seed for everything stochastic (hand start, sensor noise)",
+                      f"[0, {MAX_SEED}]")
+    settle_s: float = param(1.0, "hold the grip before the excitation (s)", "[0, 3600]")
+    sweep_s: float = param(15.0, "excitation sweep through the grip poses (s)", "[0, 3600]")
+    excite_settle_s: float = param(3.0, "rest at q0 after the sweep, estimator on (s)",
+                                   "[0, 3600]")
+    duration: float = param(0.0, "tracking time (s); 0 = the task's own duration",
+                            f"[0, {MAX_TRACKING_S:.0f}]")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
     diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
                              "(0, inf)")
@@ -79,7 +92,8 @@ class RunConfig:
 
 @dataclass
 class Step:
-    """One logged control step. Vectors are full 3-D tips and N-joint commands."""
+    """One logged control step. Vectors are full 3-D tips and N-joint commands; each Step
+    owns its arrays (copies), so a callback may keep it."""
 
     t: float
     phase: int
@@ -95,24 +109,21 @@ class Step:
 
 @dataclass
 class Outcome:
+    """How a run ended. ``info`` is set once the hand is open (the run has started)."""
+
     status: str = "completed"
     reason: str = ""
     steps: int = 0
     tracking_s: float = 0.0
     info: HandInfo | None = None
     timing: dict = field(default_factory=dict)
-    rows: list[Step] = field(default_factory=list)
 
 
-def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float) -> np.ndarray:
-    """Safety layer applied to every command: rate limit, then joint range (and the grip
-    box around q_grip, when the hand has one)."""
-    step = np.clip(q_next - q_cmd, -info.max_rate * dt, info.max_rate * dt)
-    lower, upper = info.lower, info.upper
-    if info.grip_box is not None:
-        lower = np.maximum(lower, info.q_grip - info.grip_box)
-        upper = np.minimum(upper, info.q_grip + info.grip_box)
-    return np.clip(q_cmd + step, lower, upper)
+def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float,
+          period: float | None = None) -> np.ndarray:
+    """The loop's safety limits for ``info`` applied to one command (see
+    :mod:`jacctl.limits`): finite, rate (over ``min(dt, period)``), range, grip box."""
+    return apply_limits(default_limits(info, period), q_next, q_cmd, dt)
 
 
 class Loop:
@@ -132,6 +143,12 @@ class Loop:
         self.hand, self.sensor, self.estimator = hand, sensor, estimator
         self.controller, self.task, self.cfg = controller, task, run
         self.on_step, self.progress = on_step, progress
+        self.outcome = Outcome()
+        self.limits: list = []
+
+    def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
+        """This run's limits (built when the hand opens) applied to one command."""
+        return apply_limits(self.limits, np.asarray(q_next, float), q_cmd, dt)
 
     @property
     def total_s(self) -> float:
@@ -141,24 +158,56 @@ class Loop:
     def tracking_s(self) -> float:
         return self.cfg.duration or self.task.duration
 
-    def run(self) -> Outcome:
-        cfg, hand, out = self.cfg, self.hand, Outcome()
-        seeds = np.random.SeedSequence(cfg.seed).spawn(2)
-        self.sensor.check(hand)
-        if self.sensor.max_latency >= cfg.stale_s:
+    def check(self) -> float:
+        """Refuse, before anything opens, what cannot run: a sensor slower than 1 Hz, a
+        tracking time outside (0, 8 h], a sensor that cannot serve this hand or that delivers
+        later than the stale limit. Returns the sensor's period."""
+        period = float(self.sensor.period)
+        if not 0 < period <= MAX_PERIOD_S:
+            raise JacctlError(f"sensor period {period:g} s: the loop needs at least one "
+                              f"update every {MAX_PERIOD_S:g} s (raise sensor.rate)")
+        if not 0 < self.tracking_s <= MAX_TRACKING_S:
+            raise JacctlError(f"tracking time {self.tracking_s:g} s: allowed (0, "
+                              f"{MAX_TRACKING_S:.0f}] s")
+        self.sensor.check(self.hand)
+        if self.sensor.max_latency >= self.cfg.stale_s:
             raise JacctlError(
                 f"the sensor delivers up to {self.sensor.max_latency:.3g} s after capture "
                 f"(latency + jitter), not below the loop's stale limit run.stale_s="
-                f"{cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
+                f"{self.cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
             )
-        info = self.info = out.info = hand.open(np.random.default_rng(seeds[0]))
+        return period
+
+    def run(self) -> Outcome:
+        """Run to the end; ``self.outcome`` says how far it got even when this raises.
+
+        Ctrl-C (KeyboardInterrupt) and errors are re-raised after the hand is held and
+        closed; a non-finite command or a failed linear solve ends the run "aborted".
+        """
+        cfg, hand, out = self.cfg, self.hand, self.outcome
+        period = self.check()
+        seeds = np.random.SeedSequence(cfg.seed).spawn(2)
+        info = self.info = hand.open(np.random.default_rng(seeds[0]))
+        out.info = info
         try:
+            own = hand.limits(info) if hasattr(hand, "limits") else []
+            self.limits = default_limits(info, period, own)
             self.sensor.open(hand, np.random.default_rng(seeds[1]))
             self._run(info, out)
         except KeyboardInterrupt:
             out.status, out.reason = "aborted", "interrupted by the user"
+            raise
+        except UnsafeCommand as exc:
+            out.status, out.reason = "aborted", f"unsafe command: {exc}"
+        except np.linalg.LinAlgError as exc:
+            out.status, out.reason = "aborted", (
+                f"numerical failure ({exc}) in the estimator or controller; hand held still"
+                " (a damping such as controller.eps of 0 leaves J J^T singular)")
+        except JacctlError as exc:
+            out.status, out.reason = "aborted", str(exc)
+            raise
         except BaseException as exc:
-            out.status, out.reason = "aborted", f"error: {exc!r}"
+            out.status, out.reason = "aborted", f"error: {type(exc).__name__}: {exc}"
             raise
         finally:
             out.timing = self.meter.summary() if hasattr(self, "meter") else {}
@@ -236,7 +285,8 @@ class Loop:
                     tracking, t_start = True, m.t
                     hand.on_phase("track")
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
-                    self.controller.set_timing(meter.timing())
+                    if hasattr(self.controller, "set_timing"):  # not on a duck-typed one
+                        self.controller.set_timing(meter.timing())
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
                 if ts >= self.tracking_s:
@@ -248,7 +298,7 @@ class Loop:
                     r_now, v_now = (a[axes] for a in self.task.reference(ts + age))  # and x*
                 q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
-            q_new = guard(np.asarray(q_next, float), q_cmd, info, dt) if dt > 0 else q_cmd
+            q_new = self.guard(q_next, q_cmd, dt) if dt > 0 else q_cmd
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
             history.add(clock(), q_cmd)
@@ -256,11 +306,10 @@ class Loop:
 
             truth = m.truth if m.truth is not None else hand.true_tip()
             step = Step(
-                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x,
+                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x.copy(),
                 x_true=np.full(3, np.nan) if truth is None else np.array(truth, float),
-                q=q, q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
+                q=np.array(q, float), q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
             )
-            out.rows.append(step)
             out.steps += 1
             if self.on_step:
                 self.on_step(step)
