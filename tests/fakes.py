@@ -28,7 +28,7 @@ class LinearHand(SimulatedHand):
         fail_open: bool = param(False, "raise a JacctlError in open()")
 
     def __init__(self, config=Config()):
-        self.config = config
+        self.config, self.A = config, A
         self._t, self.q = 0.0, np.zeros(N)
         self._tip = np.zeros(3)  # one live buffer, as MuJoCo's site_xpos
         self.commands: list[np.ndarray] = []
@@ -41,7 +41,7 @@ class LinearHand(SimulatedHand):
         self.info = HandInfo(
             joints=tuple(f"j{i}" for i in range(N)), lower=-np.ones(N), upper=np.ones(N),
             max_rate=np.full(N, 0.5), q_grip=np.zeros(N), grip_poses=poses, task_axes="xy")
-        self._tip[:] = A @ self.q
+        self._tip[:] = self.A @ self.q
         return self.info
 
     @property
@@ -49,8 +49,8 @@ class LinearHand(SimulatedHand):
         return self._t
 
     def advance(self, t):
-        self._t = t
-        self._tip[:] = A @ self.q  # overwritten in place
+        self._t = max(self._t, t)  # time never runs backwards (as MuJoCo's)
+        self._tip[:] = self.A @ self.q  # overwritten in place
 
     def read(self):
         return self.q.copy(), np.full(N, 1.0)

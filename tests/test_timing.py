@@ -1,10 +1,13 @@
 """Timing in the loop: the command history, the pairing of cause and effect under a known
 delay, the predictor, and timestamp faults (docs/architecture.md, "Timing")."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+from fakes import N, LinearHand
 
-from jacctl import HandInfo, JacctlError, Loop, Measurement, RunConfig, Sensor, SimulatedHand
+from jacctl import JacctlError, Loop, Measurement, RunConfig, Sensor
 from jacctl.timing import CommandHistory, TimingMeter
 from jacctl_plugins.damped_pinv import DampedPinvController
 from jacctl_plugins.ground_truth import GroundTruthSensor
@@ -12,44 +15,26 @@ from jacctl_plugins.kalman import KalmanEstimator
 from jacctl_plugins.rls import RLSEstimator
 from jacctl_tasks.circle import CircleTask
 
-N = 4
 
 
-class LinearHand(SimulatedHand):
-    """A linear plant, tip = x0 + J q, whose joints follow their command at once.
+class PlantHand(LinearHand):
+    """The linear test hand with a given J (3 x N), controlled in xyz, through random poses."""
 
-    A test fixture for the loop's timing logic, where the true J is known exactly."""
-
-    def __init__(self, J, step=1e-3):
-        self.J_true, self.step = np.asarray(J, float), step
-        self._t, self.q = 0.0, np.zeros(J.shape[1])
+    def __init__(self, J):
+        super().__init__()
+        self.A = np.asarray(J, float)
 
     def open(self, rng):
-        poses = rng.uniform(-0.05, 0.05, (6, N))
-        return HandInfo(joints=tuple(f"j{i}" for i in range(N)), lower=-np.ones(N),
-                        upper=np.ones(N), max_rate=np.full(N, 2.0), q_grip=np.zeros(N),
-                        grip_poses=poses, task_axes="xyz")
-
-    def read(self):
-        return self.q.copy(), np.ones(N)  # never gated
-
-    def command(self, q):
-        self.q = np.asarray(q, float).copy()
-
-    @property
-    def time(self):
-        return self._t
-
-    def advance(self, t):
-        self._t = max(self._t, t)
-
-    def true_tip(self):
-        return np.array([0.0, 0.0, 0.1]) + self.J_true @ self.q
+        super().open(rng)
+        self.info = dataclasses.replace(self.info, task_axes="xyz",
+                                        grip_poses=rng.uniform(-0.05, 0.05, (6, N)),
+                                        max_rate=np.full(N, 2.0))
+        return self.info
 
 
 def learned_J(pairing, latency, rate=15.0, seed=3):
     J = np.random.default_rng(seed).normal(0.0, 0.05, (3, N))
-    hand = LinearHand(J)
+    hand = PlantHand(J)
     sensor = GroundTruthSensor(GroundTruthSensor.Config(rate=rate, latency=latency, noise=0.0))
     # a full-covariance estimator: least squares, exact on a noise-free linear plant
     est = KalmanEstimator(KalmanEstimator.Config(r=1e-8, p_init=1.0, q=0.0))
@@ -120,7 +105,7 @@ def test_timestamps_that_run_backwards_or_jump_are_counted_and_not_data():
     assert not meter.interval_ok(-0.01) and not meter.interval_ok(5.0)
     assert (meter.backwards, meter.jumps) == (2, 1)
     times = list(np.arange(0, 0.5, 0.02)) + [0.3, 10.0] + list(10.02 + np.arange(0, 1, 0.02))
-    hand = LinearHand(np.full((3, N), 0.01))
+    hand = PlantHand(np.full((3, N), 0.01))
     run = RunConfig(settle_s=0.1, sweep_s=0.5, excite_settle_s=0.0, duration=0.2)
     out = Loop(hand, Stamped(times), RLSEstimator(), DampedPinvController(), CircleTask(),
                run).run()
@@ -129,7 +114,7 @@ def test_timestamps_that_run_backwards_or_jump_are_counted_and_not_data():
 
 
 def test_a_latency_beyond_the_stale_limit_fails_before_the_hand_moves():
-    hand = LinearHand(np.full((3, N), 0.01))
+    hand = PlantHand(np.full((3, N), 0.01))
     loop = Loop(hand, Stamped([0.0], latency=0.8), RLSEstimator(), DampedPinvController(),
                 CircleTask(), RunConfig(stale_s=0.5))
     with pytest.raises(JacctlError, match=r"0\.8 s after capture.*stale_s=0\.5"):
