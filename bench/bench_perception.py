@@ -1,12 +1,15 @@
-"""Perception time per frame of the ``aruco`` sensor, and render time separately.
+"""Time per frame of the ``aruco`` sensor on rendered frames: full frames vs crops.
 
     MUJOCO_GL=egl python bench/bench_perception.py [frames]
 
 On the hand-free pen scene (jacctl_plugins.aruco.demo), webcam-like noise on
-(3 grey levels, 0.7 px blur), at 1280x720 and 640x480: milliseconds per frame of
-perception (detect + refine + pose + filter, what a webcam frame costs the loop) and
-of rendering + noise (what only simulation pays), with one OpenCV thread (one core),
-plus the tip error of the run. Prints numbers; asserts nothing.
+(3 grey levels, 0.7 px blur), 30 Hz, one OpenCV thread (one core): for
+``render = full`` (every frame 1280x720) and ``render = crop`` (256x256 crops around
+the pen marker once the paper frame is frozen, a full frame when the marker is not in
+its crop) the milliseconds per frame of rendering + noise (what only simulation pays),
+of detection (detect + refine + pose + filter, what a webcam frame costs the loop)
+and their total, side by side, plus the tip error against the true tip. Prints numbers;
+asserts nothing.
 """
 
 from __future__ import annotations
@@ -24,37 +27,48 @@ from jacctl_plugins.aruco import ArucoSensor
 from jacctl_plugins.aruco.demo import ScriptedPenHand, pen_scene
 
 
-def bench(width: int, height: int, frames: int, noise: float = 3.0, blur: float = 0.7) -> None:
+def bench(render: str, frames: int, width: int = 1280, height: int = 720) -> dict:
     spec, _ = pen_scene()
     hand = ScriptedPenHand(spec.compile())
-    sensor = ArucoSensor(ArucoSensor.Config(width=width, height=height, noise=noise,
-                                            blur=blur, rate=30.0))
+    sensor = ArucoSensor(ArucoSensor.Config(width=width, height=height, noise=3.0, blur=0.7,
+                                            rate=30.0, render=render))
     sensor.open(hand, np.random.default_rng(0))
-    render, err = [], []
-    for k in range(frames):
-        hand.advance(k / 30)
+    grab, spent = sensor.source.grab, []
+
+    def timed(region=None):
         t0 = time.perf_counter()
-        t, img = sensor.source.grab()
-        render.append(time.perf_counter() - t0)
-        m = sensor.process(t, img, hand.true_tip())
+        out = grab(region)
+        spent.append(time.perf_counter() - t0)
+        return out
+
+    sensor.source.grab = timed
+    err, total = [], []
+    for _ in range(frames):
+        n0 = len(spent)
+        t0 = time.perf_counter()
+        m = sensor.read()
+        total.append(time.perf_counter() - t0)
+        spent[n0:] = [sum(spent[n0:])]  # a crop and its full-frame fallback: one frame
         if m.valid:
             err.append(np.linalg.norm(m.x - m.truth) * 1e3)
     st = sensor.stats()
     sensor.close()
-    p = np.array(sensor.times[5:]) * 1e3
-    r = np.array(render[5:]) * 1e3
+    k = 5  # skip the first frames (renderer warm-up)
     e = np.array(err)
-    print(f"{width}x{height}: perception median {np.median(p):5.2f} ms  p95 "
-          f"{np.percentile(p, 95):5.2f} ms  max {p.max():5.2f} ms | render+noise median "
-          f"{np.median(r):5.1f} ms | tip error mean {e.mean():.3f} p95 "
-          f"{np.percentile(e, 95):.3f} max {e.max():.3f} mm over {len(e)} frames "
-          f"(rejected {st['rejected']})")
+    return dict(render=np.median(spent[k:]) * 1e3, detect=np.median(sensor.times[k:]) * 1e3,
+                total=np.median(total[k:]) * 1e3, mean=e.mean(), p95=np.percentile(e, 95),
+                crops=st["crops"], full=st["full_frames"])
 
 
 if __name__ == "__main__":
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 90
     cv2.setNumThreads(1)
-    print(f"aruco perception, {n} frames of a moving pen, noise 3 grey levels + 0.7 px blur, "
-          f"1 OpenCV thread")
-    for w, h in ((1280, 720), (640, 480)):
-        bench(w, h, n)
+    print(f"aruco sensor, 1280x720 camera, {n} frames of a moving pen at 30 Hz, noise 3 grey "
+          f"levels + 0.7 px blur, 1 OpenCV thread; median ms per frame")
+    print(f"{'render':<6} {'render+noise':>12} {'detect':>7} {'total':>7} | tip error mean / "
+          f"p95 mm | crop / full frames")
+    rows = {r: bench(r, n) for r in ("full", "crop")}
+    for r, b in rows.items():
+        print(f"{r:<6} {b['render']:12.1f} {b['detect']:7.2f} {b['total']:7.1f} | "
+              f"{b['mean']:.3f} / {b['p95']:.3f}            | {b['crops']} / {b['full']}")
+    print(f"total full / crop: {rows['full']['total'] / rows['crop']['total']:.2f}x")

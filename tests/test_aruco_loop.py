@@ -34,8 +34,8 @@ class CoveredCamera(ArucoSensor):
         super().open(hand, rng)
         grab = self.source.grab
 
-        def covered():
-            t, img = grab()
+        def covered(region=None):
+            t, img = grab(region)
             return (t, np.zeros_like(img)) if t - self.t0 > 4.0 else (t, img)
 
         self.source.grab = covered

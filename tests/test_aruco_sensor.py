@@ -215,3 +215,91 @@ def test_webcam_absent_is_one_line():
                        env=env, timeout=60)
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "no camera attached" in p.stderr
+
+
+def test_crop_render_matches_the_full_frame_slice(model):
+    hand = ScriptedPenHand(model)
+    hand.advance(1.3)
+    src = MujocoCameraSource(hand, "desk_cam", 1280, 720)
+    src.open()
+    det = MarkerDetector()
+    try:
+        full = src.render().copy()
+        pen = det.detect(cv2.cvtColor(full, cv2.COLOR_RGB2GRAY))[10]
+        for dx, dy in ((-128, -128), (-90, -165), (-165, -90)):  # centred, off-centre
+            x0, y0 = np.clip(pen.mean(0) + (dx, dy), 0, (1280 - 256, 720 - 256)).astype(int)
+            crop = src.render((x0, y0, 256, 256))
+            ref = full[y0:y0 + 256, x0:x0 + 256]
+            assert crop.shape == ref.shape
+            diff = np.abs(crop.astype(int) - ref).max(2)
+            assert (diff == 0).mean() > 0.995 and diff.max() <= 8, ((diff == 0).mean(), diff.max())
+            found = det.detect(cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY))[10] + (x0, y0)
+            assert np.abs(found - pen).max() < 0.05
+        # the camera's own parameters are left as they were
+        assert not model.cam_sensorsize.any()
+    finally:
+        src.close()
+
+
+def test_crop_loop_matches_full_frames_and_falls_back(model):
+    crop, s_crop = run_sensor(model, 20, noise=0.0, blur=0.0, rate=30.0)
+    full, s_full = run_sensor(model, 20, noise=0.0, blur=0.0, rate=30.0, render="full")
+    assert s_crop["crops"] >= 17 and s_full["crops"] == 0 and s_full["full_frames"] == 20
+    for a, b in zip(crop, full):
+        assert a.t == b.t and a.valid == b.valid
+        if a.valid:
+            assert np.abs(a.x - b.x).max() < 2e-5  # 20 um: same corners, within rendering
+    # a pen marker that jumps out of its predicted crop: the full frame finds it
+    hand = ScriptedPenHand(model)
+    sensor = ArucoSensor(ArucoSensor.Config(noise=0.0, blur=0.0, rate=30.0))
+    sensor.open(hand, np.random.default_rng(0))
+    [sensor.read() for _ in range(5)]
+    n_full = sensor.counts["full_frames"]
+    sensor.pen_track = [(hand.time, np.array([100.0, 600.0]))]  # a wrong prediction
+    sensor.read()
+    assert sensor.counts["full_frames"] == n_full + 1 and sensor.counts["pen_seen"] == 6
+    sensor.close()
+
+
+def test_two_frames_of_latency_deliver_late_with_the_capture_time(model):
+    hand = ScriptedPenHand(model)
+    sensor = ArucoSensor(ArucoSensor.Config(noise=0.0, blur=0.0, rate=15.0, latency=2 / 15))
+    sensor.open(hand, np.random.default_rng(0))
+    t0 = hand.time
+    for k in range(8):
+        m = sensor.read()
+        assert m.t == pytest.approx(t0 + k / 15)  # the capture time
+        assert hand.time == pytest.approx(m.t + 2 / 15, abs=1e-9)  # delivered 2 frames later
+        assert np.allclose(m.truth, hand.motion(m.t)[0], atol=1e-9)  # the tip at capture
+        if m.valid:
+            assert np.linalg.norm(m.x - m.truth) < 5e-4
+    assert sensor.stats()["age_ms_mean"] == pytest.approx(1e3 * 2 / 15)
+    sensor.close()
+
+
+def test_frame_clock_rates_latency_and_jitter():
+    from jacctl_plugins.aruco.sensor import FrameClock
+
+    # the paper: a 30 Hz camera, a 15 Hz loop: every other frame, at its capture time
+    c = FrameClock(0.0, rate=15, camera_rate=30)
+    assert [c.next()[:2] for _ in range(3)] == [(0, 0.0), (2, pytest.approx(2 / 30)),
+                                                (4, pytest.approx(4 / 30))]
+    # jitter: in-order arrivals, each delay in [latency, latency + jitter + a wait]
+    c = FrameClock(0.0, rate=30, latency=0.05, jitter=0.04, rng=np.random.default_rng(3))
+    out = [c.next() for _ in range(300)]
+    i, tc, td = (np.array(v) for v in zip(*out))
+    age = td - tc
+    assert (np.diff(i) >= 1).all() and (np.diff(td) >= 1 / 30 - 1e-9).all()
+    assert age.min() >= 0.05 - 1e-9 and age.max() <= 0.05 + 0.04 + 1 / 30 + 1e-9
+    assert 0.05 < age.mean() < 0.09 and np.ptp(age) > 0.02  # really random
+    assert (np.diff(i) > 1).any()  # a late frame makes the loop skip to the newest one
+    again = FrameClock(0.0, rate=30, latency=0.05, jitter=0.04, rng=np.random.default_rng(3))
+    assert [again.next() for _ in range(300)] == out  # seeded
+
+
+def test_check_refuses_impossible_timing(model):
+    hand = ScriptedPenHand(model)
+    for cfg, words in ((dict(rate=30.0, camera_rate=15.0), "sensor.rate=30.0 Hz exceeds"),
+                       (dict(latency=0.15, jitter=0.1, coast_s=0.2), "0.25 s exceeds")):
+        with pytest.raises(JacctlError, match=words):
+            ArucoSensor(ArucoSensor.Config(**cfg)).check(hand)

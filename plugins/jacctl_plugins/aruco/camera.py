@@ -10,7 +10,9 @@ OpenCV camera matrix and distortion ``(K, dist)`` for the images it delivers.
   ``dist_coeffs``).
 * :class:`MujocoCameraSource`: renders a named camera of a MuJoCo hand's scene at the
   hand's current time (the sensor advances the hand), intrinsics from the camera's
-  ``fovy``, optional webcam-like blur and noise.
+  ``fovy``, optional webcam-like blur and noise. ``grab(region)`` renders only a
+  crop of the full frame at the full camera's pixel geometry (MuJoCo's camera
+  intrinsics with the principal point shifted), 4-5x cheaper than the full frame.
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ class CameraSource(ABC):
         """Start the stream; raise :class:`jacctl.JacctlError` if the camera is absent."""
 
     @abstractmethod
-    def grab(self) -> tuple[float, np.ndarray]:
-        """The next image and its capture time (s)."""
+    def grab(self, region: tuple[int, int, int, int] | None = None) -> tuple[float, np.ndarray]:
+        """The next image and its capture time (s); ``region = (x0, y0, w, h)`` asks for
+        that crop of the full frame only (a source that cannot crop ignores it)."""
 
     @property
     @abstractmethod
@@ -137,14 +140,17 @@ class WebcamSource(CameraSource):
         the delivered size is checked against the intrinsics).
     intrinsics_file: written by ``jacctl calibrate camera``; "" = a rough guess
         (f = width, no distortion), good enough for calibration only.
-    Timestamps: the driver's buffer time (``CAP_PROP_POS_MSEC``) mapped onto
-    ``time.monotonic()`` where the backend provides it, else the time ``grab()`` returned.
+    Timestamps (:meth:`capture_time`): the driver's buffer time where it is on
+    ``time.monotonic()`` (V4L2), a file's position mapped onto it, else the time
+    ``grab()`` returned minus ``delay`` (an estimated exposure-to-grab latency, s).
     """
 
     def __init__(self, device: str | int = 0, width: int = 1280, height: int = 720,
-                 rate: float = 30.0, intrinsics_file: str = "", gray: bool = False):
+                 rate: float = 30.0, intrinsics_file: str = "", gray: bool = False,
+                 delay: float = 0.0):
         self.device, self.width, self.height, self.rate = device, width, height, rate
-        self.intrinsics_file, self.gray = intrinsics_file, gray
+        self.intrinsics_file, self.gray, self.delay = intrinsics_file, gray, delay
+        self.stamp, self.ages = "", []  # timestamp source of the last frame; grab - capture
         self.cap = None
         self._K = self._dist = None
         self._offset = None
@@ -192,7 +198,7 @@ class WebcamSource(CameraSource):
             self._K = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1.0]])
             self._dist = np.zeros(5)
 
-    def grab(self) -> tuple[float, np.ndarray]:
+    def grab(self, region=None) -> tuple[float, np.ndarray]:
         if self.cap is None:
             raise JacctlError("the webcam is not open")
         if not self.cap.grab():
@@ -201,18 +207,37 @@ class WebcamSource(CameraSource):
         ok, frame = self.cap.retrieve()
         if not ok:
             raise JacctlError(f"camera {self.device!r} stopped delivering frames")
-        t = now
-        ms = self.cap.get(cv2.CAP_PROP_POS_MSEC)
-        if ms and ms > 0:
-            if self._offset is None:
-                self._offset = now - ms / 1e3
-            tc = self._offset + ms / 1e3
-            if tc > self._last_t and abs(tc - now) < 1.0:
-                t = tc
+        t, self.stamp = self.capture_time(now, self.cap.get(cv2.CAP_PROP_POS_MSEC))
+        self.ages.append(now - t)
+        del self.ages[:-1000]
         self._last_t = t
         if self.gray and frame.ndim == 3:
             frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         return t, frame
+
+    def capture_time(self, now: float, ms: float) -> tuple[float, str]:
+        """The capture time of a frame grabbed at monotonic time ``now`` whose driver
+        timestamp is ``ms`` (``CAP_PROP_POS_MSEC``), and where it came from:
+
+        * "driver": a live device whose timestamp is on the monotonic clock (V4L2 buffer
+          timestamps are ``CLOCK_MONOTONIC``, taken at the start of the frame's transfer):
+          used as is;
+        * "file": a video file's position, mapped onto the clock at the first frame;
+        * "grab": no usable timestamp: the grab time minus ``delay`` (the estimated
+          exposure-to-grab latency, ``sensor.latency``).
+        """
+        dev = self._device()
+        live = isinstance(dev, int) or dev.startswith("/dev/")
+        if ms and ms > 0:
+            if live and 0 <= now - ms / 1e3 < 1.0 and ms / 1e3 > self._last_t:
+                return ms / 1e3, "driver"
+            if not live:
+                if self._offset is None:
+                    self._offset = now - ms / 1e3
+                tc = self._offset + ms / 1e3
+                if tc > self._last_t and abs(tc - now) < 1.0:
+                    return tc, "file"
+        return max(now - self.delay, np.nextafter(self._last_t, np.inf)), "grab"
 
     @property
     def intrinsics(self):
@@ -242,7 +267,8 @@ class MujocoCameraSource(CameraSource):
         self.hand, self.camera, self.width, self.height = hand, camera, width, height
         self.noise, self.blur, self.gray = noise, blur, gray
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.renderer = None
+        self.renderer = self.crop_renderer = None
+        self._banks: dict[tuple, np.ndarray] = {}
 
     def open(self) -> None:
         import mujoco
@@ -264,10 +290,38 @@ class MujocoCameraSource(CameraSource):
         self.option.sitegroup[:] = 0
         self._K = fovy_intrinsics(float(model.cam_fovy[self.cam_id]), self.width, self.height)
 
-    def render(self) -> np.ndarray:
-        """The clean RGB render of the current state."""
-        self.renderer.update_scene(self.hand.data, camera=self.cam_id, scene_option=self.option)
-        return self.renderer.render()
+    def render(self, region: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """The clean RGB render of the current state: the full frame, or only the crop
+        ``region = (x0, y0, w, h)`` of it (top-left pixel and size, full-frame pixels).
+
+        A crop is rendered through MuJoCo's camera intrinsics: a sensor of w x h pixels,
+        the full camera's focal length in pixels and the principal point moved to where
+        the full frame's centre lies relative to the crop. It reproduces the full
+        frame's pixels there (not bit for bit: 99.9+ % identical, the rest off by a
+        grey level or two at edges). One renderer per size is kept: a new one costs
+        ~400 ms."""
+        if region is None:
+            self.renderer.update_scene(self.hand.data, camera=self.cam_id,
+                                       scene_option=self.option)
+            return self.renderer.render()
+        import mujoco
+
+        x0, y0, w, h = (int(v) for v in region)
+        m, i = self.hand.model, self.cam_id
+        r = self.crop_renderer
+        if r is None or (r.width, r.height) != (w, h):
+            if r is not None:
+                r.close()
+            self.crop_renderer = r = mujoco.Renderer(m, h, w)
+        saved = m.cam_sensorsize[i].copy(), m.cam_intrinsic[i].copy()
+        f = self._K[0, 0]
+        m.cam_sensorsize[i] = [w, h]  # pixel units: only ratios matter
+        m.cam_intrinsic[i] = [f, f, x0 + w / 2 - self.width / 2, y0 + h / 2 - self.height / 2]
+        try:
+            r.update_scene(self.hand.data, camera=i, scene_option=self.option)
+        finally:
+            m.cam_sensorsize[i], m.cam_intrinsic[i] = saved
+        return r.render()
 
     def degrade(self, img: np.ndarray) -> np.ndarray:
         """Webcam-like blur and noise on a rendered image (uint8 in and out).
@@ -278,18 +332,18 @@ class MujocoCameraSource(CameraSource):
             img = cv2.GaussianBlur(img, (0, 0), self.blur)
         if self.noise > 0:
             shape = img.shape
-            bank = getattr(self, "_bank", None)
-            if bank is None or bank.shape[1:] != (shape[0] + 32, shape[1] + 32, *shape[2:]):
+            bank = self._banks.get(shape)  # one per image size (full frame, crop)
+            if bank is None:
                 bank = self.rng.standard_normal((4, shape[0] + 32, shape[1] + 32, *shape[2:]),
                                                 dtype=np.float32) * np.float32(self.noise)
-                self._bank = bank = np.round(bank).astype(np.int16)
+                self._banks[shape] = bank = np.round(bank).astype(np.int16)
             k, dy, dx = self.rng.integers(0, 4), *self.rng.integers(0, 33, 2)
             n = bank[k, dy:dy + shape[0], dx:dx + shape[1]]
             img = np.clip(img.astype(np.int16) + n, 0, 255).astype(np.uint8)
         return img
 
-    def grab(self) -> tuple[float, np.ndarray]:
-        rgb = self.render()
+    def grab(self, region=None) -> tuple[float, np.ndarray]:
+        rgb = self.render(region)
         img = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY if self.gray else cv2.COLOR_RGB2BGR)
         return float(self.hand.data.time), self.degrade(img)
 
@@ -304,6 +358,7 @@ class MujocoCameraSource(CameraSource):
         return self._K, np.zeros(5)
 
     def close(self) -> None:
-        if self.renderer is not None:
-            self.renderer.close()
-            self.renderer = None
+        for r in (self.renderer, self.crop_renderer):
+            if r is not None:
+                r.close()
+        self.renderer = self.crop_renderer = None

@@ -21,7 +21,9 @@ def pen_scene(pen_length: float = 0.13, pen_radius: float = 0.007, **marker_kw):
 
     s = mujoco.MjSpec()
     s.modelname = "aruco_pen_scene"
-    s.worldbody.add_light(pos=[0, -0.3, 1.0], dir=[0, 0.3, -1], diffuse=[0.7, 0.7, 0.7])
+    # no shadows, like the hands' scenes (a shadow map costs ~35 ms per render on llvmpipe)
+    s.worldbody.add_light(pos=[0, -0.3, 1.0], dir=[0, 0.3, -1], diffuse=[0.7, 0.7, 0.7],
+                          castshadow=False)
     s.worldbody.add_geom(name="desk", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.01],
                          pos=[0, 0, -0.01], rgba=[0.55, 0.45, 0.35, 1])
     pen = s.worldbody.add_body(name="pen", pos=[0.02, 0.03, pen_length / 2 + 0.005])

@@ -1,12 +1,21 @@
 """Sensor ``aruco``: the pen tip from ArUco markers seen by a camera.
 
 Pipeline per frame (see docs/perception.md): grab (webcam, or render the MuJoCo scene
-at the frame time after advancing the simulated hand to it) -> detect markers
-unrefined on the full frame, AprilTag-refine crops around each -> the paper frame from
-the desk markers (first frames, then frozen) -> the pen marker's IPPE_SQUARE pose
-chosen by a prior -> tip = pose + calibrated offset, in the paper frame ->
-constant-velocity Kalman filter with a Mahalanobis gate -> ``Measurement`` with the
-capture time. ``valid=False`` once no measurement has been accepted for ``coast_s``.
+at the frame's capture time after advancing the simulated hand to it) -> detect markers
+unrefined, refine each one's corners -> the paper frame from the desk markers (first
+frames, full frames, then frozen) -> the pen marker's IPPE_SQUARE pose chosen by a prior
+-> tip = pose + calibrated offset, in the paper frame -> constant-velocity Kalman filter
+with a Mahalanobis gate -> ``Measurement`` with the capture time. ``valid=False`` once no
+measurement has been accepted for ``coast_s``.
+
+Rendered frames (``source = "mujoco"``): once the paper frame is frozen only a crop
+around the pen marker's predicted position is rendered (``render = "crop"``, the full
+camera's pixel geometry, see :meth:`MujocoCameraSource.render`); a frame whose crop
+does not show the whole marker is rendered in full. Timing (:class:`FrameClock`): the
+camera exposes at ``camera_rate``, a frame arrives ``latency`` + U[0, ``jitter``] s
+after its capture, and the loop, at most ``rate`` times a second, takes the newest
+frame that has arrived (waiting for one if none is new). Only delivered frames are
+rendered, each at its capture time; delivery happens later on the simulation clock.
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
+from collections import deque
 from pathlib import Path
 
 import cv2
@@ -52,6 +62,46 @@ def load_tip_file(path: str) -> np.ndarray:
     return off
 
 
+class FrameClock:
+    """Which camera frame the loop receives next, and when (one clock, simulated time).
+
+    Frame ``i`` is captured at ``t0 + i / camera_rate`` and arrives ``latency`` plus a
+    uniform random ``[0, jitter]`` s later (never before the previous frame: a camera
+    delivers in order). The loop reads again ``1 / rate`` after its previous delivery,
+    takes the newest frame that has arrived by then, or waits for the next arrival.
+    ``next() -> (i, capture time, delivery time)``.
+    """
+
+    def __init__(self, t0: float, rate: float, camera_rate: float = 0.0, latency: float = 0.0,
+                 jitter: float = 0.0, rng: np.random.Generator | None = None):
+        self.t0, self.loop_dt = t0, 1.0 / rate
+        self.cam_dt = 1.0 / (camera_rate or rate)
+        self.latency, self.jitter = latency, jitter
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.arrivals: dict[int, float] = {}
+        self.last_i, self.last_d = -1, -np.inf
+
+    def capture(self, i: int) -> float:
+        return self.t0 + i * self.cam_dt
+
+    def arrival(self, i: int) -> float:
+        while i not in self.arrivals:
+            j = len(self.arrivals) + min(self.arrivals, default=0)
+            a = self.capture(j) + self.latency + (
+                self.rng.uniform(0.0, self.jitter) if self.jitter else 0.0)
+            self.arrivals[j] = max(a, self.arrivals.get(j - 1, -np.inf))
+            self.arrivals.pop(j - 64, None)  # keep a short history
+        return self.arrivals[i]
+
+    def next(self) -> tuple[int, float, float]:
+        j = self.last_i + 1
+        d = max(self.last_d + self.loop_dt, self.arrival(j))
+        while self.arrival(j + 1) <= d + 1e-9:
+            j += 1
+        self.last_i, self.last_d = j, d
+        return j, self.capture(j), d
+
+
 class ArucoSensor(Sensor):
     """Pen tip from ArUco markers in camera images (a webcam, or a rendered MuJoCo camera)."""
 
@@ -63,10 +113,18 @@ class ArucoSensor(Sensor):
         camera: str = param("", "MuJoCo camera name; empty = the one add_markers placed")
         width: int = param(1280, "image width (px)", "[64, 4096]")
         height: int = param(720, "image height (px)", "[48, 4096]")
-        rate: float = param(30.0, "frames per second (Hz); simulated frame period = 1/rate",
-                            "[1, 240]")
-        latency: float = param(0.0, "simulated delay from capture to delivery (s), < 1/rate",
-                               "[0, 1)")
+        rate: float = param(30.0, "loop rate: frames delivered per second (Hz)", "[1, 240]")
+        camera_rate: float = param(0.0, "camera frame rate (Hz, simulated); 0 = rate; the "
+                                        "loop takes the newest frame", "[0, 240]")
+        latency: float = param(0.0, "capture-to-delivery delay (s): simulated, or on a webcam "
+                                    "the exposure-to-grab delay assumed where the driver "
+                                    "gives no timestamp", "[0, 10]")
+        jitter: float = param(0.0, "simulated random extra delay per frame, uniform in "
+                                   "[0, jitter] (s, seeded)", "[0, 10]")
+        render: str = param("crop", "rendered frames: crops around the pen marker once the "
+                                    "paper frame is frozen, or every frame in full",
+                            choices=("crop", "full"))
+        crop_size: int = param(256, "side of a rendered crop (px)", "[64, 2048]")
         intrinsics: str = param("", "webcam intrinsics file from `jacctl calibrate camera`")
         noise: float = param(3.0, "simulated pixel noise, std (grey levels)", "[0, 100]")
         blur: float = param(0.7, "simulated optical blur, Gaussian sigma (px)", "[0, 10]")
@@ -111,7 +169,12 @@ class ArucoSensor(Sensor):
 
     @property
     def period(self) -> float:
+        """The loop's period (s): it gets at most ``rate`` frames a second."""
         return 1.0 / self.config.rate
+
+    @property
+    def camera_rate(self) -> float:
+        return self.config.camera_rate or self.config.rate
 
     # --- setup -------------------------------------------------------------------------
 
@@ -137,31 +200,39 @@ class ArucoSensor(Sensor):
         c = self.config
         if c.source == "webcam":
             WebcamSource(c.device, c.width, c.height, c.rate).check_present()
-        elif not isinstance(hand, SimulatedHand):
+            return
+        if not isinstance(hand, SimulatedHand):
             raise JacctlError("sensor.source=mujoco needs a simulated MuJoCo hand; "
                               "use sensor.source=webcam on hardware")
+        if c.rate > self.camera_rate:
+            raise JacctlError(f"sensor.rate={c.rate} Hz exceeds sensor.camera_rate="
+                              f"{c.camera_rate} Hz: the loop cannot get more frames than "
+                              f"the camera takes")
+        if c.latency + c.jitter > c.coast_s:
+            raise JacctlError(f"sensor.latency + sensor.jitter = {c.latency + c.jitter:g} s "
+                              f"exceeds sensor.coast_s={c.coast_s:g} s: every frame would "
+                              f"arrive older than the sensor's own stale limit")
 
     def open(self, hand, rng) -> None:
         c = self.config
         self.hand = hand
-        seeds = rng.integers(0, 2**63, 2)
+        seeds = rng.integers(0, 2**63, 3)
         noise_rng, self.fault_rng = np.random.default_rng(seeds[0]), np.random.default_rng(seeds[1])
+        jitter_rng = np.random.default_rng(seeds[2])
         self.sim = c.source == "mujoco"
         if self.sim:
             if not isinstance(hand, SimulatedHand) or getattr(hand, "model", None) is None:
                 raise JacctlError("sensor.source=mujoco needs a simulated MuJoCo hand; "
                                   "use sensor.source=webcam on hardware")
-            if c.latency >= self.period:
-                raise JacctlError(f"sensor.latency={c.latency} must be below the frame period "
-                                  f"{self.period:.4f} s")
+            self.check(hand)
             self.layout, g = self._layout_mujoco(hand)
             cam = c.camera or g["camera"]["name"]
             self.source = MujocoCameraSource(hand, cam, c.width, c.height, c.noise, c.blur,
                                              noise_rng, gray=True)
         else:
             self.layout = self._layout_webcam()
-            self.source = WebcamSource(c.device, c.width, c.height, c.rate, c.intrinsics,
-                                       gray=True)
+            self.source = WebcamSource(c.device, c.width, c.height, self.camera_rate,
+                                       c.intrinsics, gray=True, delay=c.latency)
         if c.tip_offset:
             if len(c.tip_offset) != 3:
                 raise JacctlError("sensor.tip_offset needs 3 values (m, pen-marker frame)")
@@ -176,10 +247,14 @@ class ArucoSensor(Sensor):
         self.prev_R, self.prev_t = None, -np.inf
         self.times: list[float] = []  # perception seconds per frame (detect..filter)
         self.counts = dict(frames=0, pen_seen=0, pending=0, accepted=0, rejected=0, resync=0,
-                           missing=0,
-                           dropped=0, outliers=0, invalid=0)
+                           missing=0, dropped=0, outliers=0, invalid=0, crops=0, full_frames=0)
+        self.ages: list[float] = []  # delivery - capture time per delivered frame (s)
         self.t0 = hand.time if self.sim else None
-        self.k = 0
+        if self.sim:
+            self.clock = FrameClock(self.t0, c.rate, c.camera_rate, c.latency, c.jitter,
+                                    jitter_rng)
+            self.queue: deque = deque()  # scheduled deliveries [i, capture, deliver, meas]
+        self.pen_track: list[tuple[float, np.ndarray]] = []  # (t, marker centre px), last 2
         self._estimate_paper()
         if c.preview:  # a relative path lands in the run folder
             self._open_preview(str(Path(self.run_dir or ".") / c.preview))
@@ -205,22 +280,77 @@ class ArucoSensor(Sensor):
 
     def read(self) -> Measurement:
         if self.sim:
-            tc = self.t0 + self.k * self.period
-            self.k += 1
-            self.hand.advance(tc)
-            t, img = self.source.grab()
-            truth = np.array(self.hand.true_tip(), float)
-            m = self.process(t, img, truth)
-            if self.config.latency:
-                self.hand.advance(tc + self.config.latency)
-            return m
+            return self._read_sim()
         t, img = self.source.grab()
         tt = self.hand.true_tip() if self.hand is not None else None
-        return self.process(t, img, None if tt is None else np.array(tt, float))
+        m = self.process(t, img, None if tt is None else np.array(tt, float))
+        self.ages.append(self.source.ages[-1] if self.source.ages else 0.0)
+        return m
 
-    def measure(self, img) -> tuple[np.ndarray | None, dict, tuple | None]:
-        """Raw tip (paper frame) of one image, the detections and the chosen pen pose."""
+    def _read_sim(self) -> Measurement:
+        """Render (at capture time) every scheduled frame captured before the next delivery,
+        then advance the hand to that delivery and hand over its frame's measurement."""
+        q = self.queue
+        if not q:
+            q.append([*self.clock.next(), None])
+        deliver = q[0][2]
+        while q[-1][1] <= deliver + 1e-12:  # later deliveries captured before this one
+            q.append([*self.clock.next(), None])
+        for entry in q:
+            if entry[1] > deliver + 1e-12:
+                break
+            if entry[3] is None:
+                self.hand.advance(entry[1])
+                entry[3] = self._frame(np.array(self.hand.true_tip(), float))
+        self.hand.advance(deliver)
+        _, tc, td, m = q.popleft()
+        self.ages.append(td - tc)
+        return m
+
+    def _crop_region(self, t: float) -> tuple[int, int, int, int] | None:
+        """The crop around the pen marker's predicted centre at time ``t`` (constant pixel
+        velocity from the last two sightings), or None for a full frame."""
+        c, W, H = self.config, self.config.width, self.config.height
+        n = c.crop_size
+        if c.render != "crop" or not self.paper.ready or not self.pen_track or n >= min(W, H):
+            return None
+        t1, uv = self.pen_track[-1]
+        if t - t1 > 0.5:
+            return None
+        if len(self.pen_track) == 2 and t1 - self.pen_track[0][0] > 0:
+            t0, uv0 = self.pen_track[0]
+            shift = (uv - uv0) / (t1 - t0) * (t - t1)
+            uv = uv + np.clip(shift, -n / 4, n / 4)
+        x0 = int(np.clip(round(uv[0] - n / 2), 0, W - n))
+        y0 = int(np.clip(round(uv[1] - n / 2), 0, H - n))
+        return x0, y0, n, n
+
+    def _frame(self, truth: np.ndarray) -> Measurement:
+        """Grab and process one rendered frame at the hand's current time: a crop around
+        the pen marker if it shows the whole marker with a margin, else the full frame."""
+        region = self._crop_region(self.hand.time)
+        spent = 0.0  # perception time of a crop that did not show the marker
+        if region is not None:
+            t, img = self.source.grab(region)
+            t_start = time.perf_counter()
+            z, dets, pose = self.measure(img, region[:2])
+            corners = dets.get(self.layout.pen_id)
+            if z is not None and _inside(corners, region, self.config.width,
+                                         self.config.height):
+                self.counts["crops"] += 1
+                return self._finish(t, z, dets, pose, truth, None, t_start)
+            spent = time.perf_counter() - t_start
+        t, img = self.source.grab()
+        self.counts["full_frames"] += 1
+        t_start = time.perf_counter() - spent
+        return self._finish(t, *self.measure(img), truth, img, t_start)
+
+    def measure(self, img, offset=(0, 0)) -> tuple[np.ndarray | None, dict, tuple | None]:
+        """Raw tip (paper frame) of one image, the detections and the chosen pen pose;
+        ``offset``: the image's top-left pixel in the full frame (a crop)."""
         dets = self.detector.detect(img)
+        if offset[0] or offset[1]:
+            dets = {i: c + np.asarray(offset, float) for i, c in dets.items()}
         if not self.paper.ready:
             self.paper.add(dets)
             return None, dets, None
@@ -240,10 +370,19 @@ class ArucoSensor(Sensor):
         return self.prev_R if t - self.prev_t <= 0.5 else None
 
     def process(self, t: float, img: np.ndarray, truth=None) -> Measurement:
-        c = self.config
+        """Measure one full frame captured at ``t`` (a webcam's, or a bench's)."""
         t_start = time.perf_counter()
         z, dets, pose = self.measure(img)
+        return self._finish(t, z, dets, pose, truth, img, t_start)
+
+    def _finish(self, t, z, dets, pose, truth, img, t_start=None) -> Measurement:
+        """Fault injection, the Kalman filter and the preview for one measured frame."""
+        c = self.config
+        t_start = time.perf_counter() if t_start is None else t_start
         self.counts["frames"] += 1
+        pen = dets.get(self.layout.pen_id)
+        if pen is not None:
+            self.pen_track = [*self.pen_track[-1:], (t, pen.mean(0))]
         if z is not None:
             self.counts["pen_seen"] += 1
         if c.dropouts or c.outliers:
@@ -262,6 +401,8 @@ class ArucoSensor(Sensor):
             self.prev_R, self.prev_t = pose[0], t
         self.times.append(time.perf_counter() - t_start)
         if self.writer is not None and (self.counts["frames"] - 1) % c.preview_every == 0:
+            if img is None:  # a crop was measured: the preview shows the clean full frame
+                img = cv2.cvtColor(self.source.render(), cv2.COLOR_RGB2GRAY)
             self._write_preview(img, dets, pose)
         if not self.filter.initialised or self.filter.stale(t):
             self.counts["invalid"] += 1
@@ -278,9 +419,14 @@ class ArucoSensor(Sensor):
     def stats(self) -> dict:
         """Frame counts and perception time per frame (ms) so far."""
         ms = np.array(self.times) * 1e3 if self.times else np.zeros(1)
-        return dict(self.counts, perception_ms_mean=float(ms.mean()),
-                    perception_ms_p95=float(np.percentile(ms, 95)),
-                    paper_rms_px=self.paper.rms)
+        age = np.array(self.ages) * 1e3 if self.ages else np.zeros(1)
+        out = dict(self.counts, perception_ms_mean=float(ms.mean()),
+                   perception_ms_p95=float(np.percentile(ms, 95)),
+                   paper_rms_px=self.paper.rms, age_ms_mean=float(age.mean()),
+                   age_ms_max=float(age.max()))
+        if not self.sim and self.source is not None:
+            out["timestamps"] = self.source.stamp
+        return out
 
     # --- preview -----------------------------------------------------------------------
 
@@ -328,3 +474,15 @@ class ArucoSensor(Sensor):
         if self.source is not None:
             self.source.close()
             self.source = None
+
+
+def _inside(corners, region, W: int, H: int, margin: float = 8.0) -> bool:
+    """Whether a marker's corners lie ``margin`` px inside a crop's edges (edges that are
+    the full frame's own edges excepted: a full frame would not show more there)."""
+    if corners is None:
+        return False
+    x0, y0, w, h = region
+    lo, hi = corners.min(0), corners.max(0)
+    return bool((lo[0] >= x0 + margin or x0 == 0) and (lo[1] >= y0 + margin or y0 == 0)
+                and (hi[0] <= x0 + w - 1 - margin or x0 + w == W)
+                and (hi[1] <= y0 + h - 1 - margin or y0 + h == H))
