@@ -140,9 +140,10 @@ def build(p: Plan, manager: PluginManager | None = None) -> dict[str, Any]:
 
 def execute(p: Plan, out: str | Path | None = None, progress=None,
             manager: PluginManager | None = None, parts: dict[str, Any] | None = None,
-            figures: bool = True) -> Result:
+            figures: bool = True, on_step=None) -> Result:
     """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder
-    (config, step log, summary and, unless ``figures`` is False, the figures)."""
+    (config, step log, summary and, unless ``figures`` is False, the figures).
+    ``on_step(step, parts)`` is called after each logged step."""
     parts = parts or build(p, manager)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     path = make_run_dir(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}")
@@ -151,15 +152,17 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
         part.run_dir = path
     log: StepLog | None = None
 
-    def on_step(step):
+    def log_step(step):
         nonlocal log
         if log is None:
             info = loop_.info
             log = StepLog(path / "steps.csv", info.joints, info.task_axes)
         log.append(step)
+        if on_step is not None:
+            on_step(step, parts)
 
     loop_ = Loop(parts["hand"], parts["sensor"], parts["estimator"], parts["controller"],
-                 parts["task"], p.run, on_step=on_step, progress=progress)
+                 parts["task"], p.run, on_step=log_step, progress=progress)
     wall0 = time.perf_counter()
     outcome = Outcome(status="aborted", reason="did not start")
     try:

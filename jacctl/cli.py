@@ -18,6 +18,7 @@ from .config import describe, parse_set
 from .errors import ConfigError, JacctlError
 from .metrics import NAMES
 from .plugins import KINDS, PluginManager
+from .runlog import to_toml
 
 
 class _Progress:
@@ -105,8 +106,17 @@ def cli():
                    "outliers:FRACTION[:SIZE_M], dropouts:FRACTION (repeatable)")
 @click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
 @click.option("--quiet", is_flag=True, help="no progress display")
+@click.option("--video", type=click.Path(dir_okay=False),
+              help="record an H.264 mp4 of the hand writing (MuJoCo hands)")
+@click.option("--video-fps", type=float, help="video frames per simulated second (default 30)")
+@click.option("--video-size", metavar="WxH", help="video size in pixels (default 640x480)")
+@click.option("--viewer", is_flag=True, help="watch in MuJoCo's viewer (needs a display)")
+@click.option("--speed", type=float, help="viewer pace: K times real time (default 1)")
+@click.option("--dry-run", is_flag=True,
+              help="print the resolved config and the plan; do not open the hand")
 def run(hand, task, sensor, estimator, controller, seed, duration, out, config_file, sets,
-        text, svg_file, path_id, surface, disturbs, no_figures, quiet):
+        text, svg_file, path_id, surface, disturbs, no_figures, quiet, video, video_fps,
+        video_size, viewer, speed, dry_run):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
     overrides = parse_set(sets)
     for kind, field, value in (("task", "text", text), ("task", "file", svg_file),
@@ -123,6 +133,11 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
     pm = PluginManager()
     p = api.plan(names, config_file, overrides, pm)
+    if dry_run:
+        click.echo(plan_text(p, pm))
+        return
+    on_step, observers = _observers(pm, dict(video=video, fps=video_fps, size=video_size,
+                                             viewer=viewer, speed=speed))
     parts = api.build(p, pm)
     click.echo(
         f"jacctl run: hand={p.names['hand']} task={p.names['task']} sensor={p.names['sensor']} "
@@ -131,10 +146,13 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     )
     progress = None if quiet else _Progress(sys.stderr)
     try:
-        result = api.execute(p, out, progress, parts=parts, figures=not no_figures)
+        result = api.execute(p, out, progress, parts=parts, figures=not no_figures,
+                             on_step=on_step)
     finally:
         if progress:
             progress.close()
+        for obs in observers:
+            getattr(obs, "close", lambda: None)()
     s = result.summary
     click.echo(f"\nstatus     {s['status']}" + (f"  ({s['reason']})" if s["reason"] else ""))
     click.echo(f"tracking   {s['tracking_s']:.1f} s after {s['excitation_s']:.1f} s excitation, "
@@ -146,6 +164,47 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     click.echo(f"run folder {result.path}")
     if s["status"] != "completed":
         sys.exit(1)
+
+
+def _observers(pm: PluginManager, options: dict):
+    """Per-step observers from plugins (``jacctl_observers``) and one callback for them all;
+    an option no installed plugin serves is a one-line error."""
+    observers = pm.observers(options)
+    for name in ("video", "viewer"):
+        if options[name] and not any(name in getattr(o, "serves", ()) for o in observers):
+            raise ConfigError(f"--{name} needs the jacctl_watch plugin (it ships with jacctl; "
+                              f"reinstall it: pip install -e .)")
+
+    def on_step(step, parts):
+        for obs in observers:
+            obs(step, parts)
+
+    return (on_step if observers else None), observers
+
+
+def plan_text(p: api.Plan, pm: PluginManager) -> str:
+    """The resolved config.toml and the run's phases, durations and limits (``--dry-run``)."""
+    r = p.run
+    track = r.duration or pm.get("task", p.names["task"]).factory(p.configs["task"]).duration
+    period = pm.get("sensor", p.names["sensor"]).factory(p.configs["sensor"]).period
+    t1, t2 = r.settle_s, r.settle_s + r.sweep_s
+    t3 = t2 + r.excite_settle_s
+    hc = p.configs["hand"]
+    lines = [to_toml(p.tables()).rstrip(), "", "# plan (simulated or wall-clock seconds)",
+             f"settle   {0:7.1f} - {t1:7.1f} s  hold the grip",
+             f"excite   {t1:7.1f} - {t2:7.1f} s  sweep through the grip poses, estimator on",
+             f"rest     {t2:7.1f} - {t3:7.1f} s  hold q0, estimator on",
+             f"track    {t3:7.1f} - {t3 + track:7.1f} s  task {p.names['task']} "
+             f"({track:g} s)",
+             f"limits   diverged: error above {r.diverge_mm:g} mm for {r.diverge_s:g} s; "
+             f"aborted: {r.stale_periods} sensor periods ({r.stale_periods * period:.3f} s) "
+             f"without a valid measurement",
+             f"sensor   {p.names['sensor']}: one step per {period * 1e3:.1f} ms"]
+    if hasattr(hc, "max_rate"):
+        lines.append(f"hand     {p.names['hand']}: joint rate limit {hc.max_rate:g} rad/s"
+                     + (f", task axes {hc.task}" if hasattr(hc, "task") else ""))
+    lines.append("nothing was opened or moved (--dry-run)")
+    return "\n".join(lines)
 
 
 @cli.command()

@@ -72,6 +72,13 @@ class _Specs:
     def jacctl_commands(self) -> list:
         """Return click commands to add to the ``jacctl`` command line (e.g. ``calibrate``)."""
 
+    @hookspec
+    def jacctl_observers(self, options: dict) -> list:
+        """Return per-step observers for one ``jacctl run``: callables ``obs(step, parts)``
+        (optional ``close()``), given the command's watch options (``video``, ``viewer``,
+        ``speed``, ...). Raise :class:`jacctl.JacctlError` for options that cannot work
+        here: it is raised before the hand moves."""
+
 
 class PluginManager:
     """Discovers plugins through entry points and builds them by kind and name."""
@@ -115,6 +122,10 @@ class PluginManager:
     def commands(self) -> list:
         """Every click command contributed by plugins, in registration order."""
         return [c for cmds in self._pm.hook.jacctl_commands() for c in cmds]
+
+    def observers(self, options: dict) -> list:
+        """Every per-step observer plugins attach to a run with these watch options."""
+        return [o for obs in self._pm.hook.jacctl_observers(options=options) for o in obs]
 
     def get(self, kind: str, name: str) -> Plugin:
         plugins = self.all()[kind]
