@@ -72,7 +72,7 @@ def replay(run_dir, video, fps, size):
         for k in range(frames):
             i = int(np.searchsorted(t[:n], t[0] + k / rec.fps + 1e-9, side="right")) - 1
             pose(i)
-            overlay.target = list(ref[:n][track])
+            overlay.target = list(ref[: i + 1][track[: i + 1]])  # as drawn live: so far
             overlay.trace = list(true[: i + 1][track[: i + 1]])
             enc.write(painter.render(overlay))
     finally:
@@ -126,7 +126,10 @@ def _hand_check(name, plugin) -> tuple[bool | None, str]:
         nq = getattr(getattr(hand, "model", None), "nq", "?")
         hand.close()
     except Exception as exc:  # noqa: BLE001  (a missing asset package, a bad file: one line)
-        return False, f"hand {name}: {str(exc).splitlines()[0] if str(exc) else type(exc)}"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if "--set hand." in msg:  # a generic hand that needs its own files, not a fault
+            return None, f"hand {name}: needs configuration ({msg})"
+        return False, f"hand {name}: {msg}"
     return True, f"hand {name}: model builds (nq={nq})"
 
 

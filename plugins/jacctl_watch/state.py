@@ -67,5 +67,6 @@ def load_state(run_dir: str | Path, nq: int, nmocap: int):
             except ValueError:
                 break
     a = np.array(rows).reshape(-1, len(header))
-    return (a[:, 0], a[:, 2:2 + nq], a[:, 2 + nq:2 + nq + 3 * nmocap].reshape(-1, nmocap, 3),
-            a[:, 2 + nq + 3 * nmocap:].reshape(-1, nmocap, 4))
+    n = len(a)
+    return (a[:, 0], a[:, 2:2 + nq], a[:, 2 + nq:2 + nq + 3 * nmocap].reshape(n, nmocap, 3),
+            a[:, 2 + nq + 3 * nmocap:].reshape(n, nmocap, 4))
