@@ -173,6 +173,12 @@ class ArucoSensor(Sensor):
         return 1.0 / self.config.rate
 
     @property
+    def max_latency(self) -> float:
+        """Largest capture-to-delivery delay set up (s): ``latency + jitter`` (simulated; a
+        webcam's assumed delay), for the loop's stale-limit check before the hand moves."""
+        return self.config.latency + self.config.jitter
+
+    @property
     def camera_rate(self) -> float:
         return self.config.camera_rate or self.config.rate
 
