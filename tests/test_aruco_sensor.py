@@ -303,3 +303,18 @@ def test_check_refuses_impossible_timing(model):
                        (dict(latency=0.15, jitter=0.1, coast_s=0.2), "0.25 s exceeds")):
         with pytest.raises(JacctlError, match=words):
             ArucoSensor(ArucoSensor.Config(**cfg)).check(hand)
+
+
+def test_webcam_capture_times_from_driver_file_or_grab_minus_latency():
+    cam = WebcamSource("0", delay=0.05)
+    now = 1000.0
+    # a live device whose driver stamps on the monotonic clock: used as is
+    assert cam.capture_time(now, (now - 0.04) * 1e3) == (pytest.approx(now - 0.04), "driver")
+    # no timestamp: the grab time minus the assumed exposure-to-grab delay
+    assert cam.capture_time(now, 0.0) == (pytest.approx(now - 0.05), "grab")
+    # a timestamp on another clock (not within a second before now): not trusted
+    assert cam.capture_time(now, 5.0)[1] == "grab"
+    # a video file: positions mapped onto the clock at the first frame
+    f = WebcamSource("/tmp/clip.mp4")
+    assert f.capture_time(now, 40.0) == (pytest.approx(now), "file")
+    assert f.capture_time(now + 0.05, 73.3) == (pytest.approx(now + 0.0333), "file")

@@ -102,3 +102,38 @@ def test_video_of_a_short_run_and_its_replay(tmp_path):
     # the logged states at the same instants: the same pictures (up to the encoder)
     for a, b in zip(live[::10], again[::10]):
         assert np.abs(a.astype(int) - b).mean() < 2.0
+
+
+@pytest.mark.slow
+def test_closing_the_viewer_stops_the_run_like_ctrl_c(tmp_path, monkeypatch):
+    import mujoco.viewer
+    from jacctl_watch import viewer
+
+    from jacctl import api
+
+    class Window:  # a viewer window the user closes after 20 steps
+        def __init__(self):
+            self.cam, self.user_scn, self.syncs = mujoco.MjvCamera(), mujoco.MjvScene(), 0
+
+        def lock(self):
+            import contextlib
+
+            return contextlib.nullcontext()
+
+        def is_running(self):
+            return self.syncs < 20
+
+        def sync(self):
+            self.syncs += 1
+
+        def close(self):
+            pass
+
+    win = Window()
+    monkeypatch.setattr(viewer, "display_available", lambda: True)
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda *a, **k: win)
+    v = viewer.Viewer(speed=1000.0)
+    p = api.plan(sets={"run": {"sweep_s": 1.0, "excite_settle_s": 0.5, "duration": 5.0}})
+    res = api.execute(p, tmp_path / "run", figures=False, on_step=v)
+    assert res.summary["status"] == "aborted" and "interrupted" in res.summary["reason"]
+    assert win.syncs == 20 and res.summary["steps"] == 21
