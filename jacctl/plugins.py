@@ -78,6 +78,13 @@ class _Specs:
         ``steps.csv`` is written through this hook, first). ``step``: the
         :class:`jacctl.Step`; ``parts``: ``{kind: plugin instance}`` of the run."""
 
+    @hookspec
+    def jacctl_observers(self, options: dict) -> list:
+        """Return per-step observers for one ``jacctl run``: callables ``obs(step, parts)``
+        (optional ``close()``), given the command's watch options (``video``, ``viewer``,
+        ``speed``, ...). Raise :class:`jacctl.JacctlError` for options that cannot work
+        here: it is raised before the hand moves."""
+
 
 class PluginManager:
     """Discovers plugins through entry points and builds them by kind and name."""
@@ -129,6 +136,10 @@ class PluginManager:
     def commands(self) -> list:
         """Every click command contributed by plugins, in registration order."""
         return [c for cmds in self._pm.hook.jacctl_commands() for c in cmds]
+
+    def observers(self, options: dict) -> list:
+        """Every per-step observer plugins attach to a run with these watch options."""
+        return [o for obs in self._pm.hook.jacctl_observers(options=options) for o in obs]
 
     def get(self, kind: str, name: str) -> Plugin:
         plugins = self.all()[kind]
