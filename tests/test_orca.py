@@ -170,9 +170,29 @@ def test_hold_freezes_at_the_current_command(home):
         hand.close()
 
 
-def test_close_holds_then_disconnects(home):
+@pytest.fixture
+def torque(monkeypatch):
+    """Every torque switch orca-core's mock client receives: [(enabled, motor ids)]."""
+    from orca_core.hardware.mock_motor_client import MockMotorClient
+
+    calls, orig = [], MockMotorClient.set_torque_enabled
+
+    def wrapped(self, motor_ids, enabled, *a, **kw):
+        calls.append((bool(enabled), list(motor_ids)))
+        return orig(self, motor_ids, enabled, *a, **kw)
+
+    monkeypatch.setattr(MockMotorClient, "set_torque_enabled", wrapped)
+    return calls
+
+
+def torque_off(calls) -> bool:
+    return any(not enabled for enabled, _ in calls)
+
+
+def test_close_holds_with_torque_on(home, torque):
     hand, info, rec = open_mock(home, stream_hz=200, max_rate=0.5)
-    orca, client = hand._orca, hand._orca.motor_client
+    client = hand._orca.motor_client
+    assert torque and torque[-1][0]  # init_joints enabled torque
     hand.command(info.lower)
     time.sleep(0.1)
     t_close = time.perf_counter()
@@ -181,8 +201,8 @@ def test_close_holds_then_disconnects(home):
     assert np.ptp(after, axis=0).max() < 1e-9 if len(after) else True
     last = rec.array()[-1]
     assert np.all(last > np.degrees(info.lower) + 5)  # held short of the far target
-    assert not orca.is_connected() and not client.is_connected
-    assert not any(client._torque_enabled.values())  # orca-core's disconnect: torque off
+    assert not torque_off(torque) and all(client._torque_enabled.values())
+    assert client not in client.OPEN_CLIENTS  # orca-core's exit handler would release it
     assert not any(t.name == "orca-stream" for t in threading.enumerate())
     n = len(rec.calls)
     time.sleep(0.05)
@@ -190,6 +210,76 @@ def test_close_holds_then_disconnects(home):
     with pytest.raises(JacctlError):
         hand.read()
     assert not (home / ".jacctl").exists()  # nothing written to the user folder
+
+
+def test_release_is_explicit(home, torque):
+    hand, info, rec = open_mock(home, stream_hz=200, max_rate=0.5)
+    client = hand._orca.motor_client
+    hand.release()
+    assert torque_off(torque) and not any(client._torque_enabled.values())
+    assert not client.is_connected
+    cfg = OrcaHand.Config(mock=True, folder=str(home / "orca"), release_on_close=True)
+    hand = OrcaHand(cfg)
+    hand.open(np.random.default_rng(0))
+    torque.clear()
+    hand.close()
+    assert torque_off(torque)
+
+
+def test_jacctl_release_command(home, torque):
+    from jacctl_hands.orca import release_command
+
+    res = CliRunner().invoke(release_command, ["--hand", "orca", "--mock",
+                                               "--set", f"hand.folder={home / 'orca'}"])
+    assert res.exit_code == 0, res.output
+    assert torque_off(torque) and "torque off" in res.output
+    res = CliRunner().invoke(release_command, ["--hand", "shadow"])
+    assert res.exit_code == 2 and "has no release" in res.output
+
+
+class _Sensor:
+    """A stand-in tip sensor for the loop (the real ORCA's is a webcam): valid for
+    ``valid_s`` of measurement time, then stale; raises KeyboardInterrupt at ``ctrl_c_s``."""
+
+    period, name = 0.02, "test"
+
+    def __init__(self, valid_s=10.0, ctrl_c_s=None):
+        self.valid_s, self.ctrl_c_s, self.t = valid_s, ctrl_c_s, 0.0
+
+    def check(self, hand):
+        pass
+
+    def open(self, hand, rng):
+        self.hand = hand
+
+    def read(self):
+        from jacctl import Measurement
+
+        time.sleep(0.002)
+        self.t += self.period
+        if self.ctrl_c_s is not None and self.t >= self.ctrl_c_s:
+            raise KeyboardInterrupt
+        return Measurement(t=self.t, x=np.zeros(3), valid=self.t < self.valid_s)
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("ending", ["ctrl-c", "stale sensor"])
+def test_a_run_ends_holding_the_pen(home, torque, ending):
+    from jacctl import Loop, PluginManager, RunConfig
+
+    pm = PluginManager()
+    hand = OrcaHand(OrcaHand.Config(mock=True, folder=str(home / "orca"), stream_hz=200))
+    est = pm.get("estimator", "rls").factory()
+    ctl = pm.get("controller", "damped-pinv").factory()
+    task = pm.get("task", "circle").factory()
+    sensor = _Sensor(ctrl_c_s=0.4) if ending == "ctrl-c" else _Sensor(valid_s=0.3)
+    run = RunConfig(settle_s=0.1, sweep_s=1.0, excite_settle_s=0.1)
+    out = Loop(hand, sensor, est, ctl, task, run).run()
+    assert out.status == "aborted"
+    assert ("interrupted" if ending == "ctrl-c" else "stale") in out.reason
+    assert torque and not torque_off(torque)
 
 
 def test_ctrl_c_in_the_caller_holds_the_hand(home):
@@ -245,7 +335,7 @@ def test_default_grip_poses_are_documented_and_exciting(home):
         hand.close()
 
 
-def test_check_passes_on_the_mock(home):
+def test_check_passes_on_the_mock(home, torque):
     t0 = time.perf_counter()
     res = CliRunner().invoke(check, ["--hand", "orca", "--mock",
                                      "--set", f"hand.folder={home / 'orca'}",
@@ -256,6 +346,7 @@ def test_check_passes_on_the_mock(home):
         assert any(line.startswith(name) and line.rstrip().endswith("ok")
                    for line in res.output.splitlines()), name
     assert time.perf_counter() - t0 < 10
+    assert torque and not torque_off(torque)  # the check ends holding, torque on
 
 
 def test_check_fails_a_joint_that_cannot_follow(home):

@@ -22,8 +22,10 @@ tick also reads the joints back (``read()`` returns the latest read).
 Safety: targets are clipped to the config's ROM (orca-core clamps again);
 :meth:`OrcaHand.hold` freezes the target at the current streamed command; if no
 command arrives for ``watchdog_s`` (a crashed or interrupted caller) the
-streamer holds by itself; :meth:`OrcaHand.close` holds, stops the stream and
-disconnects (orca-core's disconnect disables torque: the fingers relax).
+streamer holds by itself; :meth:`OrcaHand.close` holds, stops the stream and lets go of
+the serial port with torque still on: the motors keep the last command and the pen stays
+in the hand. Letting go of the pen is a separate, explicit action: :meth:`OrcaHand.release`
+(``jacctl release --hand orca``), or ``hand.release_on_close=true``. See docs/orca.md.
 
 Files live in a user folder (``~/.jacctl/orca`` by default), never in
 site-packages: ``config.yaml`` (optional; else the bundled model is read, not
@@ -201,6 +203,8 @@ class OrcaHand(Hand):
         watchdog_s: float = param(0.5, "hold when no command came for this long (s); 0 = off",
                                   "[0, 10]")
         connect_timeout: float = param(5.0, "give up connecting after this long (s)", "(0, 60]")
+        release_on_close: bool = param(False, "disable torque when the run ends (the fingers "
+                                              "relax, the pen may drop); default: keep holding")
 
     def __init__(self, config: Config = Config()):
         self.config = config
@@ -455,8 +459,28 @@ class OrcaHand(Hand):
             self._target = self._cmd.copy()
 
     def close(self) -> None:
-        """Hold, stream the held command briefly, stop the stream and disconnect."""
+        """Hold, stream the held command briefly, stop the stream and let go of the port
+        with torque on (:func:`_keep_torque`); ``hand.release_on_close`` releases instead."""
         _OPEN.discard(self)
+        self._stop_stream()
+        orca, self._orca = self._orca, None
+        if orca is not None:
+            (_release if self.config.release_on_close else _keep_torque)(orca)
+
+    def release(self) -> None:
+        """Let go of the pen: orca-core's ``disconnect()``, which disables torque.
+
+        On an open hand it stops the stream first; on a closed one it connects (which
+        leaves torque as it is) only to disconnect, as ``jacctl release --hand orca`` does."""
+        _OPEN.discard(self)
+        self._stop_stream()
+        orca, self._orca = self._orca, None
+        if orca is None:
+            orca = self._load(*self.paths()[:2])
+            self._connect(orca)
+        _release(orca)
+
+    def _stop_stream(self) -> None:
         if self._thread is not None:
             self.hold()
             if self._thread.is_alive():
@@ -464,15 +488,46 @@ class OrcaHand(Hand):
             self._stop.set()
             self._thread.join(2.0)
             self._thread = None
-        orca, self._orca = self._orca, None
-        if orca is not None:
-            try:
-                with _quiet():
-                    ok, msg = orca.disconnect()
-                if not ok:
-                    log.warning("orca: %s", msg)
-            except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
-                log.warning("orca: disconnect failed: %s", _one_line(exc))
+
+
+def _release(orca) -> None:
+    try:
+        with _quiet():
+            ok, msg = orca.disconnect()  # torque off on every motor, then the port closes
+        if not ok:
+            log.warning("orca: %s", msg)
+    except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
+        log.warning("orca: disconnect failed: %s", _one_line(exc))
+
+
+#: orca-core hands closed with torque on: kept referenced, so that orca-core's ``__del__``
+#: (which calls ``disconnect()``, torque off) cannot run while the process lives
+_KEPT: list = []
+
+
+def _keep_torque(orca) -> None:
+    """Let go of the serial port and leave torque on (the motors hold their last goal).
+
+    orca-core 0.12 has no public call for this: ``OrcaHand.disconnect()``, the motor
+    client's ``disconnect()`` and ``disconnect_fixed_lock_order()``, its exit handler
+    ``MotorClient.cleanup_open_clients`` and the ``__del__`` of the hand and of the client
+    all disable torque before the port closes. The missing call is a
+    ``disconnect(disable_torque=False)`` on the hand (and its client). Until it exists:
+    take the client out of orca-core's exit registry (the public ``MotorClient.OPEN_CLIENTS``),
+    close a real port through the SDK's port handler (``is_connected()`` is then False and
+    every torque-off path above skips the bus), and keep the hand object referenced.
+    """
+    client = orca.motor_client
+    if client is None:
+        return
+    type(client).OPEN_CLIENTS.discard(client)
+    close_port = getattr(client.port_handler, "closePort", None)  # the mock's has none
+    if close_port is not None:
+        try:
+            close_port()
+        except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
+            log.warning("orca: closing the port failed: %s", _one_line(exc))
+    _KEPT.append(orca)
 
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
@@ -484,6 +539,44 @@ def _close_all() -> None:  # an interpreter that exits with a hand open still ho
         hand.close()
 
 
+def _release_command():
+    import click
+
+    @click.command("release")
+    @click.option("--hand", "hand_name", default="orca", show_default=True,
+                  help="a hardware hand with a release() (orca)")
+    @click.option("--mock", is_flag=True, help="set hand.mock=true")
+    @click.option("--set", "sets", multiple=True, metavar="hand.FIELD=VALUE",
+                  help="hand config, e.g. --set hand.port=/dev/ttyUSB0")
+    def release_command(hand_name, mock, sets):
+        """Let go of the pen: disable the hand's torque (a run ends holding it)."""
+        from jacctl import PluginManager
+        from jacctl.config import build, parse_set
+
+        try:
+            plugin = PluginManager().get("hand", hand_name)
+            values = dict(parse_set(sets).get("hand", {}), **({"mock": True} if mock else {}))
+            cfg = build(plugin.factory.Config, values, "hand")
+            if not hasattr(plugin.factory, "release"):
+                raise JacctlError(f"hand {hand_name!r} has no release (it holds nothing "
+                                  "after a run)")
+            plugin.factory(cfg).release()
+        except JacctlError as exc:
+            click.echo(f"error: {exc}", err=True)
+            raise SystemExit(2) from None
+        click.echo(f"released: hand {hand_name} has torque off", err=True)
+
+    return release_command
+
+
+release_command = _release_command()
+
+
 @hookimpl
 def jacctl_plugins():
     return [Plugin("hand", "orca", OrcaHand)]
+
+
+@hookimpl
+def jacctl_commands():
+    return [release_command]
