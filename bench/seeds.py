@@ -1,7 +1,7 @@
 """Accuracy over seeds: one line per seed and the worst case (prints, asserts nothing).
 
     python bench/seeds.py --hand shadow --task circle --seeds 0-9
-    python bench/seeds.py --hand shadow --estimator kalman --seeds 0-4 --set hand.task=xy
+    python bench/seeds.py --hand shadow --estimator kalman --seeds 0-4 --set hand.axes=xy
 """
 
 from __future__ import annotations

@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from jacctl_hands import grasp as G
+from jacctl_hands import api as G
 
 import jacctl
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "hands" / "jacctl_hands" / "data"
+HANDS = ROOT / "hands" / "jacctl_hands"
+DATA = {"wuji": HANDS / "wuji" / "grasp.json", "orca-sim": HANDS / "orca_sim" / "grasp.json"}
 EXAMPLE = ROOT / "examples" / "jacctl-hand-example"
 
 pytest.importorskip("aiowuji")
@@ -62,7 +63,7 @@ def test_packaged_grasp_revalidates(name):
         pytest.importorskip("orca_sim")
     hand = _hand(name)
     desc = hand.description()
-    dj = json.loads((DATA / f"{name}.json").read_text())
+    dj = json.loads(DATA[name].read_text())
     assert dj["controlled"] == desc.controlled
     rep = G.validate(G.Scene(desc, dj["scene"]), dj, quick=True, circle_s=0)
     assert rep["hold"]["held"] and rep["hold"]["drift_mm"] < 1.0, rep
@@ -89,7 +90,7 @@ def _wuji_toml(tmp_path, grasp):
     lines = ['name = "toml-wuji"', f'model = "{DESCRIPTION["model"]}"',
              f"controlled = {json.dumps(DESCRIPTION['controlled'])}",
              f'thumb = "{DESCRIPTION["thumb"]}"', f"fingers = {json.dumps(DESCRIPTION['fingers'])}",
-             'task = "xyz"', f'grasp = "{grasp}"', "[held]"]
+             'axes = "xyz"', f'grasp = "{grasp}"', "[held]"]
     lines += [f'{k} = {v}' for k, v in DESCRIPTION["held"].items()]
     lines += ["[tip_sites]"] + [f'{k} = "{v}"' for k, v in DESCRIPTION["tip_sites"].items()]
     lines += ["[scene]"] + [f"{k} = {v}" for k, v in DESCRIPTION["scene"].items()]
@@ -100,7 +101,7 @@ def _wuji_toml(tmp_path, grasp):
 
 
 def test_a_toml_described_hand_opens_and_runs(tmp_path):
-    toml = _wuji_toml(tmp_path, DATA / "wuji.json")
+    toml = _wuji_toml(tmp_path, DATA["wuji"])
     res = jacctl.run(hand="mjcf", seed=0, duration=5, out=tmp_path / "r",
                      set={"hand": {"description": str(toml)}})
     assert res.summary["status"] == "completed", res.summary["reason"]

@@ -45,7 +45,7 @@ def test_kalman_estimator_also_writes(tmp_path):
 
 def test_xy_task_controls_only_the_plane(tmp_path):
     res = jacctl.run(hand="shadow", seed=4, duration=45, out=tmp_path / "xy",
-                     set={"hand": {"task": "xy"}})
+                     set={"hand": {"axes": "xy"}})
     s = res.summary
     assert s["status"] == "completed", s["reason"]
     assert s["task_axes"] == "xy"
@@ -76,10 +76,10 @@ def test_frozen_jacobian_stops_learning(tmp_path):
 
 
 def test_writing_on_paper_leaves_ink_and_keeps_the_accuracy(tmp_path):
-    common = {"hand": {"task": "xy"}}
+    common = {"hand": {"axes": "xy"}}
     air = jacctl.run(seed=0, duration=45, out=tmp_path / "air", set=common)
     paper = jacctl.run(seed=0, duration=45, out=tmp_path / "paper",
-                       set={"hand": {"task": "xy", "surface": "paper"}})
+                       set={"hand": {"axes": "xy", "surface": "paper"}})
     assert paper.summary["status"] == "completed", paper.summary["reason"]
     assert not (tmp_path / "air" / "ink.csv").exists()
     ink = np.loadtxt(tmp_path / "paper" / "ink.csv", delimiter=",", skiprows=1, ndmin=2)

@@ -28,6 +28,8 @@ import json
 import mujoco
 import numpy as np
 
+from .rotations import mat_from_quat, quat_from_xyaxes
+
 GEOMETRY_TEXT = "aruco_markers"
 DICTIONARY = "DICT_4X4_50"
 DESK_IDS = (0, 1, 2)
@@ -50,24 +52,6 @@ def marker_image(marker_id: int, dictionary: str = DICTIONARY, cell_px: int = TE
     return cv2.copyMakeBorder(img, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
 
 
-def _quat_from_xyaxes(x, y) -> np.ndarray:
-    x = np.asarray(x, float)
-    x = x / np.linalg.norm(x)
-    y = np.asarray(y, float)
-    y = y - x * (x @ y)
-    y = y / np.linalg.norm(y)
-    R = np.column_stack([x, y, np.cross(x, y)])
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, R.ravel())
-    return q
-
-
-def _quat_mat(q) -> np.ndarray:
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, float))
-    return R.reshape(3, 3)
-
-
 def look_at(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """Quaternion of a MuJoCo camera at ``pos`` looking at ``target`` (camera -z forward)."""
     pos, target = np.asarray(pos, float), np.asarray(target, float)
@@ -76,7 +60,7 @@ def look_at(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     x = np.cross(np.asarray(up, float), back)
     if np.linalg.norm(x) < 1e-9:
         x = np.array([1.0, 0.0, 0.0])
-    return _quat_from_xyaxes(x, np.cross(back, x / np.linalg.norm(x)))
+    return quat_from_xyaxes(x, np.cross(back, x / np.linalg.norm(x)))
 
 
 def _add_texture_material(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> str:
@@ -156,7 +140,7 @@ def add_markers(
     c, s = np.cos(desk_yaw), np.sin(desk_yaw)
     ex, ey = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
     origin = np.asarray(desk_origin, float)
-    board_quat = _quat_from_xyaxes(ex, ey)
+    board_quat = quat_from_xyaxes(ex, ey)
     desk = []
     for k, (mid, off) in enumerate(zip(desk_ids, [(0, 0), (1, 0), (0, 1)])):
         centre = origin + desk_spacing * (off[0] * ex + off[1] * ey)
@@ -194,7 +178,7 @@ def add_markers(
             pen_marker_quat = np.array([1.0, 0.0, 0.0, 0.0])
     pm_pos = np.asarray(pen_marker_pos, float)
     pm_quat = np.asarray(pen_marker_quat, float)
-    Rm = _quat_mat(pm_quat)
+    Rm = mat_from_quat(pm_quat)
     mat = _add_texture_material(spec, "aruco_pen", marker_image(pen_id, dictionary))
     half = pen_marker_size * (1 + 2 * MARGIN) / 2
     body.add_geom(

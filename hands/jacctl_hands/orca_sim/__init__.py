@@ -2,8 +2,8 @@
 
 The MJCF is the one the ``orca-sim`` package ships (install ``jacctl[orca]``; its
 ``__init__`` imports gymnasium, so the file is located without importing it), assembled
-into a writing scene by :mod:`jacctl_hands.grasp` from :data:`DESCRIPTION`. The grasp
-lives in ``data/orca-sim.json``, made and validated by ``jacctl grasp --hand orca-sim``.
+into a writing scene by :mod:`jacctl_hands.grasping` from :data:`DESCRIPTION`. The grasp
+lives in ``orca_sim/grasp.json``, made and validated by ``jacctl grasp --hand orca-sim``.
 
 Controlled: the paper's 10 joints, with the same names and order as the hardware driver
 (:data:`jacctl_hands.orca.WRITING_JOINTS`), so a config written for one runs on the other.
@@ -20,9 +20,9 @@ from pathlib import Path
 
 from jacctl import Plugin, hookimpl, param
 
-from .mjcf_hand import DescribedHandConfig, PackagedHand
+from ..grasping.described import DescribedHandConfig, PackagedHand
 
-DATA = Path(__file__).parent / "data" / "orca-sim.json"
+DATA = Path(__file__).parent / "grasp.json"
 
 #: jacctl/orca-core v2 joint name -> orca-sim (v1, right hand) joint name
 SIM_JOINT = {
@@ -45,13 +45,13 @@ DESCRIPTION = dict(
     fingers=["right_index_ip", "right_middle_ip"],
     held={"right_ring_mcp_actuator": 1.2, "right_ring_pip_actuator": 1.2,
           "right_pinky_mcp_actuator": 1.2, "right_pinky_pip_actuator": 1.2},
-    task="xy",
+    axes="xy",
     grasp=str(DATA),
     # the paper's ORCA held the pen in a sleeve ~4x its diameter: a 15 mm radius pen rolls
     # and translates under finger motion (6 mm: stick-slip, y not controllable); tip 12 cm
     # from the grip for reach. The grasp is turned 90 deg about the vertical (search
     # yaw_deg), so the circle runs where the fingers reach; `jacctl grasp --hand orca-sim`
-    # reproduces data/orca-sim.json exactly.
+    # reproduces orca_sim/grasp.json exactly.
     scene=dict(pen_radius=0.015, pen_length=0.18, tip_offset=0.12, kp_scale=10.0),
     search=dict(max_dq=0.02, yaw_deg=90.0),
     gains={
@@ -72,7 +72,7 @@ class OrcaSimHand(PackagedHand):
 
     @dataclass(frozen=True)
     class Config(DescribedHandConfig):
-        task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        axes: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
 
 
 @hookimpl

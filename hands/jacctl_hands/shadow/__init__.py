@@ -2,9 +2,10 @@
 
 The model comes from gymnasium-robotics' asset files (install ``jacctl[shadow]``;
 gymnasium itself is never imported), assembled into a writing scene by
-:mod:`jacctl_hands.shadow_scene`. The grasp keyframe and the six grip poses of
-the excitation live in ``data/shadow.json``, made and checked offline by
-:mod:`jacctl_hands.shadow_grasp` (which may use the model; the online loop never does).
+:mod:`jacctl_hands.shadow.scene`. The grasp keyframe and the six grip poses of
+the excitation live in ``shadow/grasp.json``, made and checked offline by
+``jacctl grasp --hand shadow`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
+model; the online loop never does).
 
 Controlled (N = 13): wrist WRJ1, WRJ0; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2,
 MFJ1; thumb THJ4..THJ0. J0 of each finger follows J1 through the model's coupling
@@ -13,32 +14,17 @@ tendons, so only J1 is commanded. Ring and little fingers hold their grasp pose.
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from jacctl import JacctlError, Plugin, hookimpl, param
+from jacctl import Plugin, hookimpl, param
 
-from .mujoco_hand import Grasp, MujocoHand, MujocoHandConfig
-
-DATA = Path(__file__).parent / "data" / "shadow.json"
-INSTALL_HINT = "pip install 'jacctl[shadow]'"
-
-
-def asset_dir() -> Path:
-    """The Shadow Hand asset folder of gymnasium-robotics, located without importing it."""
-    spec = importlib.util.find_spec("gymnasium_robotics")
-    if spec is None or spec.origin is None:
-        raise JacctlError(
-            f"the shadow hand needs the gymnasium-robotics model files: {INSTALL_HINT}"
-        )
-    path = Path(spec.origin).parent / "envs" / "assets" / "hand"
-    if not (path / "manipulate_pen.xml").exists():
-        raise JacctlError(f"gymnasium-robotics has no Shadow Hand assets at {path}: {INSTALL_HINT}")
-    return path
+from ..axes import axes_of
+from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from .scene import DATA_JSON as DATA
+from .scene import asset_dir
 
 
 def add_paper(spec, tip, config) -> None:
@@ -89,7 +75,7 @@ class ShadowHand(MujocoHand):
         # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
         # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
         # 5 mm and lifted the pen off the paper.
-        p_init, p_floor = (0.03, 0.03) if config.task == "xyz" else (0.1, 0.01)
+        p_init, p_floor = (0.03, 0.03) if axes_of(config, note=False) == "xyz" else (0.1, 0.01)
         return {
             "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": p_floor,
                               "forgetting": 0.999},
@@ -97,23 +83,34 @@ class ShadowHand(MujocoHand):
             "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
         }
 
+    @classmethod
+    def make_grasp(cls, config, log=print, **search) -> dict:
+        """Shadow's own tripod fit and remount, then the shared steps (:mod:`.grasp`)."""
+        from .grasp import make_grasp
+
+        squeeze = search.get("squeeze") or (None,)
+        return make_grasp(squeeze[0], axes_of(config, note=False), log=log)
+
+    def paper_press(self) -> float:
+        return self.config.paper_press
+
     def _build(self):
-        from . import shadow_scene
-        from .markers import add_markers
+        from ..markers import add_markers
+        from .scene import build_spec, pen_ends
 
         path = self.config.grasp or DATA
         grasp = Grasp.load(path)
-        spec = shadow_scene.build_spec(self.config.task, data_json=str(path))
+        spec = build_spec(data_json=str(path))
         if self.config.markers:
             # the desk webcam sees the work area from the front, above the desk
-            tip, top = shadow_scene.pen_ends(grasp.qpos, spec)
+            tip, top = pen_ends(grasp.qpos, spec)
             desk_top = float(grasp.scene.get("desk_top", 0.0))
             add_markers(spec, "object", desk_origin=(tip[0] - 0.06, tip[1] - 0.1, desk_top),
                         camera_pos=(tip[0] + 0.05, tip[1] - 0.3, desk_top + 0.33),
                         camera_target=(tip[0], tip[1], desk_top + 0.05),
                         pen_normal=(top - tip) / np.linalg.norm(top - tip))
         if self.config.surface == "paper":
-            tip, _ = shadow_scene.pen_ends(grasp.qpos, spec)
+            tip, _ = pen_ends(grasp.qpos, spec)
             add_paper(spec, tip, self.config)
         return spec.compile(), grasp
 

@@ -1,6 +1,8 @@
 """A MuJoCo hand holding a pen: the base the simulated hand plugins share.
 
-A subclass supplies ``_build() -> (MjModel, Grasp)``. The model must contain a
+A subclass supplies ``_build() -> (MjModel, Grasp)`` and a ``Config`` that subclasses
+:class:`MujocoHandConfig`; it may contribute its own grasp maker for ``jacctl grasp`` by
+overriding the classmethod :meth:`MujocoHand.make_grasp`. The model must contain a
 keyframe ``grasp`` in which the pen is held, a site ``pen_tip`` on the pen body,
 and position actuators for the controlled joints. The command space is
 ``data.ctrl`` of the controlled actuators; the measured joints are their
@@ -21,12 +23,15 @@ import numpy as np
 from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl.metrics import recovery
 
+from ..axes import axes_of, deprecated_task
+
 
 @dataclass(frozen=True)
 class MujocoHandConfig:
     """Fields every MuJoCo hand has; a hand's ``Config`` subclasses this and adds its own."""
 
-    task: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+    axes: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+    task: str = deprecated_task()
     grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
     max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
     start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
@@ -72,12 +77,27 @@ class MujocoHand(SimulatedHand):
     #: how long the pen may touch no finger before it counts as lost (s)
     lost_contact_s = 0.5
 
+    Config = MujocoHandConfig
+
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
 
+    @classmethod
+    def make_grasp(cls, config, log=print, **search) -> dict:
+        """Find and validate a grasp for ``jacctl grasp``: the grasp file's content (with
+        ``validation``, a report with ``passed`` and ``failed``). ``search`` holds the
+        command's options (``squeeze``: forces to try, N; ``tilt_deg``: pen tilt, deg).
+        A hand that can make its grasp overrides this classmethod."""
+        raise JacctlError(f"hand {cls.__name__} has no grasp maker; jacctl grasp works for "
+                          "described hands (wuji, orca-sim, mjcf, a DescribedHand) and shadow")
+
     def __init__(self, config):
+        if not isinstance(config, MujocoHandConfig):
+            raise TypeError(f"{type(self).__name__}.Config must subclass MujocoHandConfig "
+                            f"(jacctl_hands.api), not {type(config).__name__}")
         self.config = config
-        if len(getattr(config, "push_force", (0, 0, 0))) != 3:
+        self.axes = axes_of(config)
+        if len(config.push_force) != 3:
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
@@ -108,7 +128,7 @@ class MujocoHand(SimulatedHand):
 
         lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
         q_grip = np.clip(self.data.ctrl[self.ids].copy(), lower, upper)
-        start_noise = getattr(self.config, "start_noise", 0.0)
+        start_noise = self.config.start_noise
         if start_noise:
             q_grip = np.clip(q_grip + rng.uniform(-start_noise, start_noise, q_grip.size),
                              lower, upper)
@@ -118,7 +138,7 @@ class MujocoHand(SimulatedHand):
             lower=lower, upper=upper,
             max_rate=np.full(len(ids), float(self.config.max_rate)),
             q_grip=q_grip, grip_poses=np.clip(grasp.grip_poses, lower, upper),
-            task_axes=self.config.task,
+            task_axes=self.axes,
         )
         return self.info
 
@@ -132,7 +152,7 @@ class MujocoHand(SimulatedHand):
         dt = self.model.opt.timestep
         n = int(round((t - self.data.time) / dt))
         c = self.config
-        t0, t1 = getattr(c, "push_at", -1.0), getattr(c, "push_at", -1.0) + getattr(c, "push_s", 0)
+        t0, t1 = c.push_at, c.push_at + c.push_s
         if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
             if n > 0:
                 mujoco.mj_step(self.model, self.data, nstep=n)
@@ -148,8 +168,13 @@ class MujocoHand(SimulatedHand):
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
-            press = float(getattr(self.config, "paper_press", 0.0))
+            press = self.paper_press()
             self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
+
+    def paper_press(self) -> float:
+        """How far the paper is pressed into the tip when it comes up (m); a hand with a
+        paper surface overrides this."""
+        return 0.0
 
     def _record_ink(self) -> None:
         d = self.data
@@ -177,11 +202,11 @@ class MujocoHand(SimulatedHand):
 
     def summary(self, t, x_ref, x) -> dict:
         """With a push configured: its peak error, time back under 1 mm, and whether it did."""
-        push_at = getattr(self.config, "push_at", -1.0)
+        push_at = self.config.push_at
         return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
 
     def true_tip(self):
-        return self.data.site_xpos[self.tip_id]
+        return self.data.site_xpos[self.tip_id].copy()
 
     def pen_held(self) -> bool:
         if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:

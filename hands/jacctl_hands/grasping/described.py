@@ -1,26 +1,11 @@
-"""Hand ``mjcf``: any MuJoCo (MJCF) or URDF hand from a model file and a small TOML description.
+"""Described hands: a MuJoCo hand built from a :class:`HandDescription` and a grasp file.
 
-::
-
-    jacctl grasp --hand mjcf --set hand.description=myhand.toml --out myhand_grasp.json
-    jacctl run   --hand mjcf --set hand.description=myhand.toml --set hand.grasp=myhand_grasp.json
-
-The description (see ``docs/new-hand.md``)::
-
-    name = "myhand"
-    model = "myhand.xml"            # MJCF or URDF, relative to this file, or pkg:MODULE/path
-    controlled = ["a_th0", "a_th1", "a_ix0", ...]   # actuators (or joints) in command order
-    thumb = "thumb_distal"          # fingertip bodies
-    fingers = ["index_distal", "middle_distal"]
-    task = "xyz"                    # or "xy"
-    grasp = "myhand_grasp.json"     # written by jacctl grasp
-    [pen]
-    radius = 0.006
-    length = 0.13
-    tip_offset = 0.08
-
-:class:`DescribedHand` is the base the packaged ``wuji`` and ``orca-sim`` hands share:
-a subclass only returns its :class:`~jacctl_hands.grasp.HandDescription`.
+* :class:`DescribedHand` builds its scene from ``description_for(config)`` and the grasp
+  file, and makes its grasp with the generic pipeline (``jacctl grasp``);
+* :class:`PackagedHand` takes its description from a class attribute ``DESCRIPTION``
+  (the packaged ``wuji`` and ``orca-sim``, and third-party packages);
+* :class:`DescribedHandConfig` is the config base they require: the MuJoCo hand fields
+  (axes, grasp, rate limit, start noise, push) plus the grip box.
 """
 
 from __future__ import annotations
@@ -31,10 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from jacctl import JacctlError, Plugin, hookimpl, param
+from jacctl import JacctlError, param
 
-from .grasp import HandDescription, Scene, grasp_command
-from .mujoco_hand import Grasp, MujocoHand, MujocoHandConfig
+from ..axes import axes_of
+from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from .description import HandDescription
+from .scene import Scene
 
 #: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
 #: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
@@ -55,7 +42,13 @@ class DescribedHandConfig(MujocoHandConfig):
 
 
 class DescribedHand(MujocoHand):
-    """A MuJoCo hand built from a :class:`HandDescription` and a grasp file."""
+    """A MuJoCo hand built from a :class:`HandDescription` and a grasp file.
+
+    A subclass implements the classmethod ``description_for(config)`` and sets
+    ``plugin_name`` and ``Config`` (a :class:`DescribedHandConfig`)."""
+
+    Config = DescribedHandConfig
+    plugin_name = "mjcf"
 
     def description(self) -> HandDescription:
         return type(self).description_for(self.config)
@@ -72,6 +65,16 @@ class DescribedHand(MujocoHand):
             return DEFAULT_GAINS
         return {k: dict(v) for k, v in (desc.gains or DEFAULT_GAINS).items()}
 
+    @classmethod
+    def make_grasp(cls, config, log=print, **search) -> dict:
+        """The generic pipeline (:func:`jacctl_hands.grasping.pipeline.make_grasp`)."""
+        from .pipeline import make_grasp
+
+        desc = cls.description_for(config)
+        log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
+            f"{len(desc.controlled)} joints")
+        return make_grasp(desc, log=log, **search)
+
     def _grasp_file(self, desc: HandDescription) -> Path:
         path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
         if path is None or not path.exists():
@@ -80,8 +83,6 @@ class DescribedHand(MujocoHand):
                 f"with: jacctl grasp --hand {self.plugin_name} ... --out FILE, then "
                 f"--set hand.grasp=FILE")
         return path
-
-    plugin_name = "mjcf"
 
     def _build(self):
         desc = self.description()
@@ -100,8 +101,8 @@ class DescribedHand(MujocoHand):
         desc = self.description()
         if desc.joints:
             info = dataclasses.replace(info, joints=tuple(desc.joints))
-        box = getattr(self.config, "grip_box", -1.0)
-        box = desc.grip_box if box is None or box < 0 else box
+        box = self.config.grip_box
+        box = desc.grip_box if box < 0 else box
         if box:
             info = dataclasses.replace(info, grip_box=np.full(info.n, float(box)))
         self.info = info
@@ -109,8 +110,8 @@ class DescribedHand(MujocoHand):
 
 
 class PackagedHand(DescribedHand):
-    """A described hand whose description ships with jacctl (class attribute ``DESCRIPTION``:
-    a :class:`HandDescription` dict whose model comes from a PyPI package)."""
+    """A described hand whose description ships with its package (class attribute
+    ``DESCRIPTION``: a :class:`HandDescription` dict; the config's axes win)."""
 
     DESCRIPTION: dict = {}
 
@@ -120,38 +121,4 @@ class PackagedHand(DescribedHand):
 
     @classmethod
     def description_for(cls, config) -> HandDescription:
-        return HandDescription.from_dict(dict(cls.DESCRIPTION, task=config.task))
-
-
-class MjcfHand(DescribedHand):
-    """Any MuJoCo/URDF hand described by a TOML file (model, actuators, fingertips, pen)."""
-
-    @dataclass(frozen=True)
-    class Config(DescribedHandConfig):
-        description: str = param("", "TOML hand description file")
-        task: str = param("", "task axes; empty = the description's", choices=("", "xy", "xyz"))
-        grasp: str = param("", "grasp file (JSON); empty = the description's")
-
-    def __init__(self, config: Config = Config()):
-        if not config.description:
-            raise JacctlError("hand mjcf needs a description: --set hand.description=FILE.toml")
-        desc = HandDescription.from_toml(config.description)
-        if not config.task:
-            config = dataclasses.replace(config, task=desc.task)
-        super().__init__(config)
-
-    @classmethod
-    def description_for(cls, config) -> HandDescription:
-        if not config.description:
-            raise JacctlError("hand mjcf needs a description: --set hand.description=FILE.toml")
-        return HandDescription.from_toml(config.description)
-
-
-@hookimpl
-def jacctl_plugins():
-    return [Plugin("hand", "mjcf", MjcfHand)]
-
-
-@hookimpl
-def jacctl_commands():
-    return [grasp_command]
+        return HandDescription.from_dict(dict(cls.DESCRIPTION, axes=axes_of(config, note=False)))

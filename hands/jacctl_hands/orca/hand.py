@@ -1,47 +1,9 @@
-"""Hand ``orca``: the ORCA hand over serial, through the vendor SDK ``orca-core``.
-
-Install ``jacctl[orca]``. The driver talks to orca-core's joint interface
-(``set_joint_positions`` / ``get_joint_position``, degrees, orca-core joint names)
-and nothing else; inside jacctl everything is radians in :data:`WRITING_JOINTS`
-order.
-
-Joints (orca-core v2 names). Controlled, N = 10, in this command order::
-
-    thumb_cmc, thumb_abd, thumb_mcp, thumb_dip,
-    index_abd, index_mcp, index_pip,
-    middle_abd, middle_mcp, middle_pip
-
-Held at the grip pose (the other 7): wrist, ring_{abd,mcp,pip}, pinky_{abd,mcp,pip}.
-
-Commands are not written from the control loop. A background thread streams
-all 17 joints at ``stream_hz`` (>= 100 Hz), moving its command toward the latest
-target by at most ``max_rate / stream_hz`` per tick, so the 15-50 Hz loop's
-steps reach the servos smoothed and never faster than the rate limit. Each
-tick also reads the joints back (``read()`` returns the latest read).
-
-Safety: targets are clipped to the config's ROM (orca-core clamps again);
-:meth:`OrcaHand.hold` freezes the target at the current streamed command; if no
-command arrives for ``watchdog_s`` (a crashed or interrupted caller) the
-streamer holds by itself; :meth:`OrcaHand.close` holds, stops the stream and lets go of
-the serial port with torque still on: the motors keep the last command and the pen stays
-in the hand. Letting go of the pen is a separate, explicit action: :meth:`OrcaHand.release`
-(``jacctl release --hand orca``), or ``hand.release_on_close=true``. See docs/orca.md.
-
-Files live in a user folder (``~/.jacctl/orca`` by default), never in
-site-packages: ``config.yaml`` (optional; else the bundled model is read, not
-written), ``calibration.yaml`` (written by orca-core's calibration), and
-``grips.json`` (the grip pose and excitation poses, see :func:`load_grips`).
-See docs/orca.md.
-"""
+"""The ORCA hand driver: :class:`OrcaHand` (see the package docstring and docs/orca.md)."""
 
 from __future__ import annotations
 
 import atexit
-import contextlib
 import importlib.util
-import io
-import json
-import logging
 import math
 import os
 import threading
@@ -52,122 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from jacctl import Hand, HandInfo, JacctlError, Plugin, hookimpl, param
+from jacctl import Hand, HandInfo, JacctlError, param
 
-#: The controlled joints, in jacctl's command order (orca-core v2 names).
-WRITING_JOINTS = (
-    "thumb_cmc", "thumb_abd", "thumb_mcp", "thumb_dip",
-    "index_abd", "index_mcp", "index_pip",
-    "middle_abd", "middle_mcp", "middle_pip",
-)
-#: The joints that hold the grip pose and are never moved by the controller.
-HELD_JOINTS = (
-    "wrist",
-    "ring_abd", "ring_mcp", "ring_pip",
-    "pinky_abd", "pinky_mcp", "pinky_pip",
-)
-ALL_JOINTS = WRITING_JOINTS + HELD_JOINTS
-
-#: The default excitation: six grip poses q_grip + grip_amplitude * row (rows in
-#: WRITING_JOINTS order). Coordinated flex/extend and abduction patterns, rank 6.
-DEFAULT_EXCITATION = np.array([
-    # cmc abd  mcp  dip | abd  mcp  pip | abd  mcp  pip
-    [+1, +0, +1, +1,    +0, +1, +1,    +0, +1, +1],   # all flex
-    [-1, +0, +0, -1,    +0, -1, +0,    +0, +0, -1],   # partial extension
-    [+0, +1, +0, +0,    +1, +0, +0,    +1, +0, +0],   # abduct
-    [+0, -1, +1, +0,    -1, +1, +0,    -1, +0, +1],   # adduct, flex
-    [+1, -1, +0, +1,    +0, +0, -1,    +1, +1, +0],
-    [-1, +1, -1, +0,    +1, +0, +1,    +0, -1, +1],
-], float)
+from ..axes import axes_of, deprecated_task
+from .grips import ALL_JOINTS, HELD_JOINTS, WRITING_JOINTS, _one_line, load_grips
+from .port import _keep_torque, _quiet, _release, log
 
 MODELS = (
     "orcahand-right", "orcahand-left", "orcahand-joint-right", "orcahand-joint-left",
     "orcahand-touch-right", "orcahand-touch-left", "orcahand-full-right", "orcahand-full-left",
 )
 INSTALL_HINT = "pip install 'jacctl[orca]'"
-log = logging.getLogger("jacctl.orca")
-
-
-def _one_line(text) -> str:
-    return " ".join(str(text).split())
-
-
-@contextlib.contextmanager
-def _quiet():
-    """Keep orca-core's prints and warnings off the terminal: the driver reports problems
-    itself, in one line (they are kept at debug level on ``jacctl.orca``)."""
-    out, lib = io.StringIO(), logging.getLogger("orca_core")
-    level = lib.level
-    lib.setLevel(logging.ERROR)
-    try:
-        with contextlib.redirect_stdout(out):
-            yield
-    finally:
-        lib.setLevel(level)
-        if out.getvalue().strip():
-            log.debug("orca-core: %s", out.getvalue().strip())
-
-
-@dataclass(frozen=True)
-class Grips:
-    """Grip pose of all 17 joints (rad, by name); excitation poses (K, N), WRITING_JOINTS order."""
-
-    q_grip: dict[str, float]
-    poses: np.ndarray
-    source: str
-
-
-def load_grips(path: str | Path | None, neutral_deg: dict[str, float],
-               amplitude: float) -> Grips:
-    """The grip pose and the excitation poses, from ``path`` or from defaults.
-
-    File format (JSON)::
-
-        {"units": "deg",                       # or "rad" (the default)
-         "q_grip": {"thumb_cmc": 2.0, ...},    # any of the 17 joints; missing: neutral pose
-         "grip_poses": [{"thumb_mcp": 40, ...}, ...]}   # K >= 1 poses, dicts over the 10
-                                                # writing joints (missing: q_grip) or lists
-                                                # of 10 in WRITING_JOINTS order
-
-    Without a file: q_grip is the config's neutral pose and the six poses are
-    q_grip + ``amplitude`` * :data:`DEFAULT_EXCITATION`. These are not a pen grasp;
-    pose the hand around the pen and write your own file (docs/orca.md).
-    """
-    neutral = {j: math.radians(float(neutral_deg.get(j, 0.0))) for j in ALL_JOINTS}
-    if not path:
-        q = neutral
-        poses = np.array([q[j] for j in WRITING_JOINTS]) + amplitude * DEFAULT_EXCITATION
-        return Grips(q, poses, "defaults from the config's neutral pose (no grips file)")
-    try:
-        d = json.loads(Path(path).read_text())
-        units = d.get("units", "rad")
-        if units not in ("rad", "deg"):
-            raise ValueError(f"units must be 'rad' or 'deg', not {units!r}")
-        k = math.pi / 180 if units == "deg" else 1.0
-        q = dict(neutral)
-        for name, v in dict(d.get("q_grip", {})).items():
-            if name not in ALL_JOINTS:
-                raise ValueError(f"unknown joint {name!r} in q_grip")
-            q[name] = float(v) * k
-        rows = []
-        for pose in d["grip_poses"]:
-            if isinstance(pose, dict):
-                bad = set(pose) - set(WRITING_JOINTS)
-                if bad:
-                    raise ValueError(f"grip pose names non-writing joints {sorted(bad)}")
-                rows.append([float(pose[j]) * k if j in pose else q[j] for j in WRITING_JOINTS])
-            else:
-                if len(pose) != len(WRITING_JOINTS):
-                    raise ValueError(f"a grip pose list needs {len(WRITING_JOINTS)} values")
-                rows.append([float(v) * k for v in pose])
-        if not rows:
-            raise ValueError("grip_poses is empty")
-    except FileNotFoundError:
-        raise JacctlError(f"grips file {path} does not exist") from None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise JacctlError(f"grips file {path} is not an ORCA grips file: {_one_line(exc)}") \
-            from None
-    return Grips(q, np.array(rows, float), f"grips file {path}")
 
 
 class OrcaHand(Hand):
@@ -182,7 +39,8 @@ class OrcaHand(Hand):
 
     @dataclass(frozen=True)
     class Config:
-        task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        axes: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        task: str = deprecated_task()
         port: str = param("", "motor bus serial port, e.g. /dev/ttyUSB0; empty = auto-detect")
         folder: str = param("~/.jacctl/orca",
                             "user folder of config.yaml, calibration.yaml and grips.json")
@@ -353,7 +211,7 @@ class OrcaHand(Hand):
             joints=WRITING_JOINTS, lower=lower, upper=upper,
             max_rate=np.full(n, float(c.max_rate)),
             q_grip=q_all[:n].copy(), grip_poses=np.clip(grips.poses, lower, upper),
-            task_axes=c.task,
+            task_axes=axes_of(c),
             extra={"grips": grips.source, "held_joints": HELD_JOINTS,
                    "config": cfg_path or f"bundled {c.model}", "calibration": cal_path,
                    "port": orca.config.port, "mock": c.mock},
@@ -490,46 +348,6 @@ class OrcaHand(Hand):
             self._thread = None
 
 
-def _release(orca) -> None:
-    try:
-        with _quiet():
-            ok, msg = orca.disconnect()  # torque off on every motor, then the port closes
-        if not ok:
-            log.warning("orca: %s", msg)
-    except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
-        log.warning("orca: disconnect failed: %s", _one_line(exc))
-
-
-#: orca-core hands closed with torque on: kept referenced, so that orca-core's ``__del__``
-#: (which calls ``disconnect()``, torque off) cannot run while the process lives
-_KEPT: list = []
-
-
-def _keep_torque(orca) -> None:
-    """Let go of the serial port and leave torque on (the motors hold their last goal).
-
-    orca-core 0.12 has no public call for this: ``OrcaHand.disconnect()``, the motor
-    client's ``disconnect()`` and ``disconnect_fixed_lock_order()``, its exit handler
-    ``MotorClient.cleanup_open_clients`` and the ``__del__`` of the hand and of the client
-    all disable torque before the port closes. The missing call is a
-    ``disconnect(disable_torque=False)`` on the hand (and its client). Until it exists:
-    take the client out of orca-core's exit registry (the public ``MotorClient.OPEN_CLIENTS``),
-    close a real port through the SDK's port handler (``is_connected()`` is then False and
-    every torque-off path above skips the bus), and keep the hand object referenced.
-    """
-    client = orca.motor_client
-    if client is None:
-        return
-    type(client).OPEN_CLIENTS.discard(client)
-    close_port = getattr(client.port_handler, "closePort", None)  # the mock's has none
-    if close_port is not None:
-        try:
-            close_port()
-        except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
-            log.warning("orca: closing the port failed: %s", _one_line(exc))
-    _KEPT.append(orca)
-
-
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
 
 
@@ -537,46 +355,3 @@ _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
 def _close_all() -> None:  # an interpreter that exits with a hand open still holds and closes it
     for hand in list(_OPEN):
         hand.close()
-
-
-def _release_command():
-    import click
-
-    @click.command("release")
-    @click.option("--hand", "hand_name", default="orca", show_default=True,
-                  help="a hardware hand with a release() (orca)")
-    @click.option("--mock", is_flag=True, help="set hand.mock=true")
-    @click.option("--set", "sets", multiple=True, metavar="hand.FIELD=VALUE",
-                  help="hand config, e.g. --set hand.port=/dev/ttyUSB0")
-    def release_command(hand_name, mock, sets):
-        """Let go of the pen: disable the hand's torque (a run ends holding it)."""
-        from jacctl import PluginManager
-        from jacctl.config import build, parse_set
-
-        try:
-            plugin = PluginManager().get("hand", hand_name)
-            values = dict(parse_set(sets).get("hand", {}), **({"mock": True} if mock else {}))
-            cfg = build(plugin.factory.Config, values, "hand")
-            if not hasattr(plugin.factory, "release"):
-                raise JacctlError(f"hand {hand_name!r} has no release (it holds nothing "
-                                  "after a run)")
-            plugin.factory(cfg).release()
-        except JacctlError as exc:
-            click.echo(f"error: {exc}", err=True)
-            raise SystemExit(2) from None
-        click.echo(f"released: hand {hand_name} has torque off", err=True)
-
-    return release_command
-
-
-release_command = _release_command()
-
-
-@hookimpl
-def jacctl_plugins():
-    return [Plugin("hand", "orca", OrcaHand)]
-
-
-@hookimpl
-def jacctl_commands():
-    return [release_command]

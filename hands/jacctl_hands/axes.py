@@ -1,0 +1,29 @@
+"""``hand.axes``, the task axes a hand's tip is controlled in, and its old name ``hand.task``.
+
+``hand.task`` collided with the ``task`` plugin kind; it is accepted for one release
+with a one-line note (on the ``jacctl`` logger, stderr by default) and goes in the next.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from jacctl import param
+
+log = logging.getLogger("jacctl")
+
+
+def deprecated_task():
+    """The old ``task`` field: empty unless a user still sets it."""
+    return param("", "deprecated name of hand.axes (goes in the next release)",
+                 choices=("", "xy", "xyz"))
+
+
+def axes_of(config, default: str = "", note: bool = True) -> str:
+    """``config.axes``, or ``config.task`` (with the note, unless ``note`` is False) when
+    the old name was used."""
+    if config.task:
+        if note:
+            log.warning("jacctl: hand.task is deprecated, use hand.axes=%s", config.task)
+        return config.task
+    return config.axes or default

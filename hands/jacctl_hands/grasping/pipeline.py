@@ -1,0 +1,146 @@
+"""Pen grasps for any MuJoCo hand: scene, tripod search, settle, grip poses, validation.
+
+A hand is described by a :class:`HandDescription` (a small TOML file for the ``mjcf``
+hand, a constant for ``wuji`` and ``orca-sim``). From it this module
+
+1. builds the writing scene (:func:`~.scene.build_spec`): the hand's model mounted at a pose,
+   stiffened position servos, a free capsule pen with sites ``pen_tip``/``pen_top``,
+   a desk with a ``paper`` site, contact settings that hold a tripod grip, and the
+   keyframe ``grasp``;
+2. finds a tripod on the pen (:func:`~.tripod.tripod_ik`): the thumb pad on one side, the
+   other fingers' pads on the other, pads facing the pen axis, the thumb axially
+   between the fingers, the pen clear of every other hand geom (least squares);
+3. mounts the hand so the pen hangs vertically, tip down above the desk
+   (:func:`~.settle.mount_for`), squeezes (commands = IK angles + K^-1 J_c^T f) while the pen
+   is held kinematically, releases it and lets everything settle (:func:`~.settle.settle`);
+4. measures the settled command-space Jacobian (finite differences of the settled
+   tip under +-delta commands) and makes six small grasp-preserving grip poses
+   q0 + J^T (J J^T)^-1 dx (:mod:`.poses`);
+5. validates in simulation (:mod:`.validate`): hold with little drift, gravity
+   tilted by 30 degrees, the excitation sweep from several seeded starts, small
+   pushes on the pen;
+6. writes the grasp file (JSON: ``qpos``, ``ctrl``, ``controlled``, ``grip_poses``,
+   ``q0``, ``scene``, ``validation``) that :class:`jacctl_hands.api.DescribedHand`
+   loads.
+
+Only this offline step uses the model (as a person posing a real hand does once);
+the online estimator and controller never do. ``jacctl grasp --hand H --out FILE``
+runs it (:mod:`.command`), through the hand's classmethod ``make_grasp``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jacctl import JacctlError
+
+from ..rotations import mat_from_quat, mul_quat, quat_about_z
+from .description import SEARCH, HandDescription
+from .poses import command_jacobian, grip_poses
+from .scene import Scene
+from .settle import mount_for, settle, transform_qpos
+from .tripod import tripod_ik
+from .validate import validate
+
+
+def yaw_grasp(desc: HandDescription, dj: dict, yaw_deg: float) -> dict:
+    """The same settled grasp turned by ``yaw_deg`` about the vertical through the origin.
+
+    Gravity is vertical, so the grasp is unchanged; only the direction the task's path
+    runs relative to the hand changes (orca-sim writes only when its circle runs along
+    the fingers' easy directions). Mount, pen pose and the stored Jacobian turn together.
+    """
+    if not yaw_deg:
+        return dj
+    dj = json.loads(json.dumps(dj))
+    qz = quat_about_z(yaw_deg)
+    Rz = mat_from_quat(qz)
+    sc = dj["scene"]
+    sc["mount_pos"] = (Rz @ np.asarray(sc["mount_pos"], float)).tolist()
+    sc["mount_quat"] = mul_quat(qz, sc["mount_quat"]).tolist()
+    q, i = np.asarray(dj["qpos"], float), Scene(desc, sc).pen_qadr
+    q[i:i + 3] = Rz @ q[i:i + 3]
+    q[i + 3:i + 7] = mul_quat(qz, q[i + 3:i + 7])
+    dj["qpos"] = q.tolist()
+    dj["command_jacobian_mm_per_rad"] = (Rz @ np.asarray(dj["command_jacobian_mm_per_rad"])
+                                         ).round(3).tolist()
+    sc["yaw_deg"] = float(yaw_deg)
+    return dj
+
+
+def make_grasp(desc: HandDescription, log=print, **search) -> dict:
+    """Search, settle, grip poses, validate: the grasp file's content (best candidate)."""
+    p = {**SEARCH, **desc.search, **search}
+    t0 = time.time()
+    S0 = Scene(desc)
+    tip_offset = float(S0.sc["tip_offset"])
+    best = None
+    for ik_seed in p["ik_seeds"]:
+        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
+        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}")
+        pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
+        sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
+        S = Scene(desc, sc)
+        qpos = transform_qpos(S, ik["qpos"], ik, pos, quat, tip_offset)
+        base = S.default_ctrl()
+        for a in S.ids:
+            base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
+        for squeeze in p["squeeze"]:
+            d, ctrl = settle(S, qpos, base, float(squeeze))
+            if not S.held(d):
+                log(f"    squeeze {squeeze} N: pen not held after settling")
+                continue
+            J = command_jacobian(S, d.qpos.copy(), ctrl, float(p["delta"]))
+            axes = desc.axes
+            rows = ["xyz".index(a) for a in axes]
+            sv = np.linalg.svd(J[rows], compute_uv=False)
+            poses = grip_poses(J, ctrl[S.ids], float(p["amplitude"]), axes=axes,
+                               max_dq=float(p["max_dq"]))
+            dj = dict(qpos=d.qpos.tolist(), ctrl=ctrl.tolist(), controlled=list(desc.controlled),
+                      grip_poses=poses.tolist(), q0=ctrl[S.ids].tolist(),
+                      command_jacobian_mm_per_rad=(1e3 * J).round(3).tolist(),
+                      sweep=dict(duration_s=15.0, settle_s=3.0, spline="catmull-rom uniform",
+                                 points="q0, pose1..pose6, q0"),
+                      scene=dict(S.sc, desk_top=0.0, squeeze_N=float(squeeze)))
+            Sk = Scene(desc, dj["scene"])
+            rep = validate(Sk, dj)
+            lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
+            score = len(rep["failed"]) + lost / 1e3
+            log(f"    squeeze {squeeze} N: J singular values {np.round(sv, 4).tolist()} m/rad, "
+                f"failed {rep['failed'] or 'nothing'}")
+            dj["validation"] = rep
+            dj["singular_values_m_per_rad"] = sv.round(5).tolist()
+            if best is None or score < best[0]:
+                best = (score, dj)
+            if rep["passed"]:
+                break
+        if best is not None and best[1]["validation"]["passed"]:
+            break
+    if best is None:
+        raise JacctlError(f"hand {desc.name!r}: no grasp held the pen after settling")
+    out = yaw_grasp(desc, best[1], float(p["yaw_deg"]))
+    out["search_wall_s"] = round(time.time() - t0, 1)
+    return out
+
+
+def revalidate(desc: HandDescription, path: str | Path, quick: bool = True) -> dict:
+    """Re-run the validation of a grasp file (``quick``: hold + one sweep)."""
+    dj = json.loads(Path(path).read_text())
+    S = Scene(desc, dj.get("scene", {}))
+    return validate(S, dj, quick=quick)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(type(o))
+
+
+def write_grasp(dj: dict, path: str | Path) -> None:
+    Path(path).write_text(json.dumps(dj, indent=1, default=_json_default))
