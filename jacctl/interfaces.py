@@ -87,6 +87,12 @@ class Hand(ABC):
     info: HandInfo
     default_sensor: str = "ground-truth"
 
+    @classmethod
+    def recommended(cls, config) -> dict[str, dict]:
+        """Settings this hand suggests for the other plugins, by ``kind.name``, e.g.
+        ``{"estimator.rls": {"r": 0.01}}``; a user's own settings win. Default: none."""
+        return {}
+
     @abstractmethod
     def open(self, rng: np.random.Generator) -> HandInfo:
         """Connect (or build the simulation), establish the grip, and return the hand's info."""

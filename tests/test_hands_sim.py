@@ -14,7 +14,6 @@ import jacctl
 ROOT = Path(__file__).resolve().parents[1]
 HANDS = ROOT / "hands" / "jacctl_hands"
 DATA = {"wuji": HANDS / "wuji" / "grasp.json", "orca-sim": HANDS / "orca_sim" / "grasp.json"}
-EXAMPLE = ROOT / "examples" / "jacctl-hand-example"
 
 pytest.importorskip("aiowuji")
 
@@ -164,19 +163,3 @@ def test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with(tmp_path):
     res = jacctl.run(hand="mjcf", seed=0, duration=20, out=tmp_path / "r",
                      set={"hand": {"description": str(toml)}})
     assert res.summary["status"] == "completed", res.summary["reason"]
-
-
-@pytest.mark.slow
-def test_example_hand_package_installs_and_runs(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps",
-                        "-q", str(EXAMPLE)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    try:
-        r = _jacctl("run", "--hand", "example-wuji", "--duration", "10", "--quiet",
-                    "--no-figures", "--out", str(tmp_path / "ex"))
-        assert r.returncode == 0, r.stderr
-        s = json.loads((tmp_path / "ex" / "summary.json").read_text())
-        assert s["status"] == "completed" and s["hand"] == "example-wuji"
-    finally:
-        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-y", "-q",
-                        "jacctl-hand-example"], capture_output=True, timeout=120)

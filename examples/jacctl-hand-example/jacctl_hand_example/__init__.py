@@ -1,15 +1,14 @@
-"""A hand package: a MuJoCo hand described by ``hand.toml`` (+ the grasp file it names).
+"""A jacctl hand package: the Wuji Hand 2, described by ``hand.toml``, with its grasp file.
 
-``jacctl grasp --hand example-wuji --out jacctl_hand_example/grasp.json`` remakes the grasp.
+Made step by step in docs/new-hand.md. ``jacctl grasp --hand example-wuji --out
+jacctl_hand_example/grasp.json`` remakes the grasp this package ships.
 """
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from jacctl_hands.grasp import HandDescription
-from jacctl_hands.mjcf_hand import DescribedHand
+from jacctl_hands.api import DescribedHand, DescribedHandConfig, HandDescription
 
-from jacctl import Plugin, hookimpl, param
+from jacctl import Plugin, hookimpl
 
 HERE = Path(__file__).parent
 
@@ -18,22 +17,12 @@ class ExampleWuji(DescribedHand):
     """Example package hand: Wuji Hand 2 from a TOML description."""
 
     plugin_name = "example-wuji"
-
-    @dataclass(frozen=True)
-    class Config:
-        task: str = param("xyz", "task axes", choices=("xy", "xyz"))
-        grasp: str = param("", "grasp file (JSON); empty = the one hand.toml names")
-        max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-        start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                                   "[0, 0.05]")
-
-    def __init__(self, config: Config = Config()):
-        self.config = config
+    Config = DescribedHandConfig
 
     @classmethod
     def description_for(cls, config) -> HandDescription:
         desc = HandDescription.from_toml(HERE / "hand.toml")
-        desc.task = config.task
+        desc.axes = config.axes
         return desc
 
 

@@ -46,12 +46,13 @@ def edit_model(desc: HandDescription, spec: mujoco.MjSpec) -> None:
             raise JacctlError(f"hand {desc.name!r}: remove = [{name!r}]: the model has no "
                               "body or geom of that name")
         spec.delete(el)
-    by_name = {e.name: e for kind in _KINDS for e in getattr(spec, kind) if e.name}
-    for old, new in desc.rename.items():
-        if old not in by_name:
+    for old, new in desc.rename.items():   # every element of that name (a body, its geom)
+        named = [e for kind in _KINDS for e in getattr(spec, kind) if e.name == old]
+        if not named:
             raise JacctlError(f"hand {desc.name!r}: rename {old!r}: the model has no "
                               "element of that name")
-        by_name[old].name = new
+        for e in named:
+            e.name = new
     if desc.edit is not None:
         desc.edit(spec)
     for k in list(spec.keys):  # a scene file's keyframes do not fit the new scene

@@ -1,0 +1,62 @@
+"""examples/jacctl-hand-example, the package docs/new-hand.md builds, installed with pip the
+way a third party's is, and run; and the shipped grasps remade by ``jacctl grasp``."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "jacctl-hand-example"
+HANDS = ROOT / "hands" / "jacctl_hands"
+
+pytest.importorskip("aiowuji")
+
+
+def _jacctl(*args, env=None, cwd=None):
+    return subprocess.run([sys.executable, "-m", "jacctl.cli", *args], capture_output=True,
+                          text=True, env=env, cwd=cwd, timeout=300)
+
+
+def test_the_example_package_installs_with_pip_and_runs(tmp_path):
+    """pip installs it (into a folder of its own, --no-deps: jacctl is already here); its
+    entry point, description and shipped grasp file are found from the installed copy."""
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                        "--target", str(site), str(EXAMPLE)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (site / "jacctl_hand_example" / "grasp.json").exists()  # package data
+    env = dict(os.environ, PYTHONPATH=str(site), HOME=str(tmp_path / "home"))
+    r = _jacctl("plugins", "--kind", "hand", env=env, cwd=tmp_path)
+    assert "example-wuji" in r.stdout, r.stdout + r.stderr
+    r = _jacctl("run", "--hand", "example-wuji", "--duration", "10", "--quiet", "--no-figures",
+                "--out", str(tmp_path / "run"), env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["status"] == "completed" and s["hand"] == "example-wuji", s["reason"]
+    r = _jacctl("grasp", "--hand", "example-wuji", "--render", str(tmp_path / "g.png"),
+                env=env, cwd=tmp_path)
+    assert r.returncode == 0 and (tmp_path / "g.png").stat().st_size > 1000, r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hand,folder", [("wuji", "wuji"), ("shadow", "shadow")])
+def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder):
+    """The generators are deterministic: the same file as shipped, apart from the wall time
+    and the validation report (the shipped Shadow file has none)."""
+    pytest.importorskip("gymnasium_robotics")
+    out = tmp_path / "g.json"
+    r = _jacctl("grasp", "--hand", hand, "--out", str(out), env=dict(
+        os.environ, HOME=str(tmp_path)))
+    assert r.returncode == 0, r.stderr
+    made = json.loads(out.read_text())
+    shipped = json.loads((HANDS / folder / "grasp.json").read_text())
+    for k in ("search_wall_s", "validation"):
+        made.pop(k, None), shipped.pop(k, None)
+    assert made == shipped
