@@ -60,3 +60,20 @@ def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder):
     for k in ("search_wall_s", "validation"):
         made.pop(k, None), shipped.pop(k, None)
     assert made == shipped
+
+
+def _blocks(md: str) -> list[str]:
+    parts = md.split("```")
+    return [p.split("\n", 1)[1] for p in parts[1::2]]
+
+
+def test_new_hand_md_shows_the_example_package_exactly():
+    """The walkthrough's code blocks are the example's files (its hand.toml without the
+    first comment line, its __init__.py without the module docstring)."""
+    blocks = _blocks((ROOT / "docs" / "new-hand.md").read_text())
+    pkg = EXAMPLE / "jacctl_hand_example"
+    toml = (pkg / "hand.toml").read_text().split("\n", 1)[1]
+    init = (pkg / "__init__.py").read_text()
+    init = init[init.index('"""', 3) + 4:].lstrip("\n")
+    for text in (toml, init, (EXAMPLE / "pyproject.toml").read_text()):
+        assert text in blocks, text[:80]
