@@ -199,7 +199,8 @@ def _imports(path: Path) -> set[str]:
 
 def test_the_hands_package_is_small_modules_with_one_way_dependencies():
     """hand folders (and the api) -> grasping -> mujoco -> helpers; no file over 400 lines."""
-    layer = {"rotations": -1, "axes": -1, "markers": 0, "mujoco": 1, "grasping": 2}
+    layer = {"rotations": -1, "axes": -1, "markers": 0, "mujoco": 1, "grasping": 2,
+             "grasp": 4, "mjcf_hand": 4, "mujoco_hand": 4}  # the last: old names, on the api
     for path in HANDS.rglob("*.py"):
         assert len(path.read_text().splitlines()) <= 400, path
         top = path.relative_to(HANDS).parts[0].removesuffix(".py")
