@@ -36,8 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-from jacctl import JacctlError
-
 from ..rotations import mat_from_quat, mul_quat, quat_about_z
 from .description import SEARCH, HandDescription
 from .poses import command_jacobian, grip_poses
@@ -72,13 +70,33 @@ def yaw_grasp(desc: HandDescription, dj: dict, yaw_deg: float) -> dict:
     return dj
 
 
+def _candidate(desc: HandDescription, S: Scene, d, ctrl, squeeze: float, p: dict):
+    """The grasp file's content for a settled candidate (without its validation), and the
+    singular values of its Jacobian on the task axes (m/rad)."""
+    J = command_jacobian(S, d.qpos.copy(), ctrl, float(p["delta"]))
+    rows = ["xyz".index(a) for a in desc.axes]
+    sv = np.linalg.svd(J[rows], compute_uv=False)
+    poses = grip_poses(J, ctrl[S.ids], float(p["amplitude"]), axes=desc.axes,
+                       max_dq=float(p["max_dq"]))
+    dj = dict(qpos=d.qpos.tolist(), ctrl=ctrl.tolist(), controlled=list(desc.controlled),
+              grip_poses=poses.tolist(), q0=ctrl[S.ids].tolist(),
+              command_jacobian_mm_per_rad=(1e3 * J).round(3).tolist(),
+              sweep=dict(duration_s=15.0, settle_s=3.0, spline="catmull-rom uniform",
+                         points="q0, pose1..pose6, q0"),
+              scene=dict(S.sc, desk_top=0.0, squeeze_N=float(squeeze)))
+    return dj, sv
+
+
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:
-    """Search, settle, grip poses, validate: the grasp file's content (best candidate)."""
+    """Search, settle, grip poses, validate: the grasp file's content (best candidate).
+
+    When no candidate holds the pen after settling, the last one is returned with
+    ``validation.passed`` False (so ``jacctl grasp`` can write and picture it)."""
     p = {**SEARCH, **desc.search, **search}
     t0 = time.time()
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
-    best = None
+    best = dropped = None
     for ik_seed in p["ik_seeds"]:
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
         log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}")
@@ -92,20 +110,11 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         for squeeze in p["squeeze"]:
             d, ctrl = settle(S, qpos, base, float(squeeze))
             if not S.held(d):
-                log(f"    squeeze {squeeze} N: pen not held after settling")
+                log(f"    squeeze {squeeze} N: pen not held after settling "
+                    f"(fingertips touching: {S.touching(d)})")
+                dropped = (S, d, ctrl, squeeze)
                 continue
-            J = command_jacobian(S, d.qpos.copy(), ctrl, float(p["delta"]))
-            axes = desc.axes
-            rows = ["xyz".index(a) for a in axes]
-            sv = np.linalg.svd(J[rows], compute_uv=False)
-            poses = grip_poses(J, ctrl[S.ids], float(p["amplitude"]), axes=axes,
-                               max_dq=float(p["max_dq"]))
-            dj = dict(qpos=d.qpos.tolist(), ctrl=ctrl.tolist(), controlled=list(desc.controlled),
-                      grip_poses=poses.tolist(), q0=ctrl[S.ids].tolist(),
-                      command_jacobian_mm_per_rad=(1e3 * J).round(3).tolist(),
-                      sweep=dict(duration_s=15.0, settle_s=3.0, spline="catmull-rom uniform",
-                                 points="q0, pose1..pose6, q0"),
-                      scene=dict(S.sc, desk_top=0.0, squeeze_N=float(squeeze)))
+            dj, sv = _candidate(desc, S, d, ctrl, squeeze, p)
             Sk = Scene(desc, dj["scene"])
             rep = validate(Sk, dj)
             lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
@@ -121,7 +130,12 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         if best is not None and best[1]["validation"]["passed"]:
             break
     if best is None:
-        raise JacctlError(f"hand {desc.name!r}: no grasp held the pen after settling")
+        S, d, ctrl, squeeze = dropped
+        dj, sv = _candidate(desc, S, d, ctrl, squeeze, p)
+        dj["validation"] = dict(passed=False, failed=["pen not held after settling"],
+                                touching=S.touching(d))
+        dj["singular_values_m_per_rad"] = sv.round(5).tolist()
+        best = (np.inf, dj)
     out = yaw_grasp(desc, best[1], float(p["yaw_deg"]))
     out["search_wall_s"] = round(time.time() - t0, 1)
     return out
