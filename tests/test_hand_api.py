@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import ast
 import logging
+import os
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -209,3 +212,17 @@ def test_the_hands_package_is_small_modules_with_one_way_dependencies():
             parts = mod.split(".")
             if parts[0] == "jacctl_hands" and len(parts) > 1 and parts[1] != top:
                 assert layer.get(parts[1], 3) < mine, f"{path.relative_to(HANDS)} imports {mod}"
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--hand", "orca", "--out", "x.json"], "is not a MuJoCo hand"),
+    (["--hand", "wuji"], "needs --out FILE"),
+    (["--hand", "wuji", "--render", "x.jpg"], "PNG"),
+])
+def test_jacctl_grasp_user_errors_are_one_line(tmp_path, args, msg):
+    pytest.importorskip("aiowuji")
+    r = subprocess.run([sys.executable, "-m", "jacctl.cli", "grasp", *args], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "HOME": str(tmp_path)})
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and msg in lines[0], r.stderr

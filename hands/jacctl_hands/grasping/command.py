@@ -45,6 +45,8 @@ def grasp_command(hand, out, sets, squeeze, tilt, render):
     if not out and not render:
         raise JacctlError("jacctl grasp needs --out FILE (make a grasp) and/or "
                           "--render FILE.png (picture one)")
+    if render and not render.lower().endswith(".png"):
+        raise JacctlError(f"--render {render}: the picture is a PNG file (FILE.png)")
     plugin = PluginManager().get("hand", hand)
     if not issubclass(plugin.factory, MujocoHand):
         raise JacctlError(f"hand {hand!r} is not a MuJoCo hand; jacctl grasp works for "
