@@ -39,6 +39,8 @@ itself keeps no rows, so its memory does not grow with the run's length.
 
 from __future__ import annotations
 
+import time
+
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -170,9 +172,10 @@ class Loop:
             raise JacctlError(f"tracking time {self.tracking_s:g} s: allowed (0, "
                               f"{MAX_TRACKING_S:.0f}] s")
         self.sensor.check(self.hand)
-        if self.sensor.max_latency >= self.cfg.stale_s:
+        late = getattr(self.sensor, "max_latency", 0.0)  # a duck-typed sensor may lack it
+        if late >= self.cfg.stale_s:
             raise JacctlError(
-                f"the sensor delivers up to {self.sensor.max_latency:.3g} s after capture "
+                f"the sensor delivers up to {late:.3g} s after capture "
                 f"(latency + jitter), not below the loop's stale limit run.stale_s="
                 f"{self.cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
             )
@@ -225,7 +228,8 @@ class Loop:
         q_cmd = info.q_grip.astype(float).copy()
         hand.command(q_cmd)
         # one clock for captures and commands: simulated time in simulation, else the sensor's
-        clock = (lambda: hand.time) if isinstance(hand, SimulatedHand) else sensor.now
+        clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
+                 else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
         meter = self.meter = TimingMeter(sensor.period)
         dq_prev = np.zeros(info.n)

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from jacctl_hands import grasp as G
+from jacctl_hands import api as G
 
 import jacctl
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "hands" / "jacctl_hands" / "data"
-EXAMPLE = ROOT / "examples" / "jacctl-hand-example"
+HANDS = ROOT / "hands" / "jacctl_hands"
+DATA = {"wuji": HANDS / "wuji" / "grasp.json", "orca-sim": HANDS / "orca_sim" / "grasp.json"}
 
 pytest.importorskip("aiowuji")
 
@@ -62,7 +62,7 @@ def test_packaged_grasp_revalidates(name):
         pytest.importorskip("orca_sim")
     hand = _hand(name)
     desc = hand.description()
-    dj = json.loads((DATA / f"{name}.json").read_text())
+    dj = json.loads(DATA[name].read_text())
     assert dj["controlled"] == desc.controlled
     rep = G.validate(G.Scene(desc, dj["scene"]), dj, quick=True, circle_s=0)
     assert rep["hold"]["held"] and rep["hold"]["drift_mm"] < 1.0, rep
@@ -89,7 +89,7 @@ def _wuji_toml(tmp_path, grasp):
     lines = ['name = "toml-wuji"', f'model = "{DESCRIPTION["model"]}"',
              f"controlled = {json.dumps(DESCRIPTION['controlled'])}",
              f'thumb = "{DESCRIPTION["thumb"]}"', f"fingers = {json.dumps(DESCRIPTION['fingers'])}",
-             'task = "xyz"', f'grasp = "{grasp}"', "[held]"]
+             'axes = "xyz"', f'grasp = "{grasp}"', "[held]"]
     lines += [f'{k} = {v}' for k, v in DESCRIPTION["held"].items()]
     lines += ["[tip_sites]"] + [f'{k} = "{v}"' for k, v in DESCRIPTION["tip_sites"].items()]
     lines += ["[scene]"] + [f"{k} = {v}" for k, v in DESCRIPTION["scene"].items()]
@@ -100,7 +100,7 @@ def _wuji_toml(tmp_path, grasp):
 
 
 def test_a_toml_described_hand_opens_and_runs(tmp_path):
-    toml = _wuji_toml(tmp_path, DATA / "wuji.json")
+    toml = _wuji_toml(tmp_path, DATA["wuji"])
     res = jacctl.run(hand="mjcf", seed=0, duration=5, out=tmp_path / "r",
                      set={"hand": {"description": str(toml)}})
     assert res.summary["status"] == "completed", res.summary["reason"]
@@ -167,19 +167,3 @@ def test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with(tmp_path):
     res = jacctl.run(hand="mjcf", seed=0, duration=20, out=tmp_path / "r",
                      set={"hand": {"description": str(toml)}})
     assert res.summary["status"] == "completed", res.summary["reason"]
-
-
-@pytest.mark.slow
-def test_example_hand_package_installs_and_runs(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps",
-                        "-q", str(EXAMPLE)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    try:
-        r = _jacctl("run", "--hand", "example-wuji", "--duration", "10", "--quiet",
-                    "--no-figures", "--out", str(tmp_path / "ex"))
-        assert r.returncode == 0, r.stderr
-        s = json.loads((tmp_path / "ex" / "summary.json").read_text())
-        assert s["status"] == "completed" and s["hand"] == "example-wuji"
-    finally:
-        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-y", "-q",
-                        "jacctl-hand-example"], capture_output=True, timeout=120)

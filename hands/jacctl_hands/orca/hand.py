@@ -1,45 +1,9 @@
-"""Hand ``orca``: the ORCA hand over serial, through the vendor SDK ``orca-core``.
-
-Install ``jacctl[orca]``. The driver talks to orca-core's joint interface
-(``set_joint_positions`` / ``get_joint_position``, degrees, orca-core joint names)
-and nothing else; inside jacctl everything is radians in :data:`WRITING_JOINTS`
-order.
-
-Joints (orca-core v2 names). Controlled, N = 10, in this command order::
-
-    thumb_cmc, thumb_abd, thumb_mcp, thumb_dip,
-    index_abd, index_mcp, index_pip,
-    middle_abd, middle_mcp, middle_pip
-
-Held at the grip pose (the other 7): wrist, ring_{abd,mcp,pip}, pinky_{abd,mcp,pip}.
-
-Commands are not written from the control loop. A background thread streams
-all 17 joints at ``stream_hz`` (>= 100 Hz), moving its command toward the latest
-target by at most ``max_rate / stream_hz`` per tick, so the 15-50 Hz loop's
-steps reach the servos smoothed and never faster than the rate limit. Each
-tick also reads the joints back (``read()`` returns the latest read).
-
-Safety: targets are clipped to the config's ROM (orca-core clamps again);
-:meth:`OrcaHand.hold` freezes the target at the current streamed command; if no
-command arrives for ``watchdog_s`` (a crashed or interrupted caller) the
-streamer holds by itself; :meth:`OrcaHand.close` holds, stops the stream and
-disconnects (orca-core's disconnect disables torque: the fingers relax).
-
-Files live in a user folder (``~/.jacctl/orca`` by default), never in
-site-packages: ``config.yaml`` (optional; else the bundled model is read, not
-written), ``calibration.yaml`` (written by orca-core's calibration), and
-``grips.json`` (the grip pose and excitation poses, see :func:`load_grips`).
-See docs/orca.md.
-"""
+"""The ORCA hand driver: :class:`OrcaHand` (see the package docstring and docs/orca.md)."""
 
 from __future__ import annotations
 
 import atexit
-import contextlib
 import importlib.util
-import io
-import json
-import logging
 import math
 import os
 import threading
@@ -50,122 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from jacctl import Hand, HandInfo, JacctlError, Plugin, hookimpl, param
+from jacctl import Hand, HandInfo, JacctlError, param
 
-#: The controlled joints, in jacctl's command order (orca-core v2 names).
-WRITING_JOINTS = (
-    "thumb_cmc", "thumb_abd", "thumb_mcp", "thumb_dip",
-    "index_abd", "index_mcp", "index_pip",
-    "middle_abd", "middle_mcp", "middle_pip",
-)
-#: The joints that hold the grip pose and are never moved by the controller.
-HELD_JOINTS = (
-    "wrist",
-    "ring_abd", "ring_mcp", "ring_pip",
-    "pinky_abd", "pinky_mcp", "pinky_pip",
-)
-ALL_JOINTS = WRITING_JOINTS + HELD_JOINTS
-
-#: The default excitation: six grip poses q_grip + grip_amplitude * row (rows in
-#: WRITING_JOINTS order). Coordinated flex/extend and abduction patterns, rank 6.
-DEFAULT_EXCITATION = np.array([
-    # cmc abd  mcp  dip | abd  mcp  pip | abd  mcp  pip
-    [+1, +0, +1, +1,    +0, +1, +1,    +0, +1, +1],   # all flex
-    [-1, +0, +0, -1,    +0, -1, +0,    +0, +0, -1],   # partial extension
-    [+0, +1, +0, +0,    +1, +0, +0,    +1, +0, +0],   # abduct
-    [+0, -1, +1, +0,    -1, +1, +0,    -1, +0, +1],   # adduct, flex
-    [+1, -1, +0, +1,    +0, +0, -1,    +1, +1, +0],
-    [-1, +1, -1, +0,    +1, +0, +1,    +0, -1, +1],
-], float)
+from ..axes import axes_of, deprecated_task
+from .grips import ALL_JOINTS, HELD_JOINTS, WRITING_JOINTS, _one_line, load_grips
+from .port import _keep_torque, _quiet, _release, log
 
 MODELS = (
     "orcahand-right", "orcahand-left", "orcahand-joint-right", "orcahand-joint-left",
     "orcahand-touch-right", "orcahand-touch-left", "orcahand-full-right", "orcahand-full-left",
 )
 INSTALL_HINT = "pip install 'jacctl[orca]'"
-log = logging.getLogger("jacctl.orca")
-
-
-def _one_line(text) -> str:
-    return " ".join(str(text).split())
-
-
-@contextlib.contextmanager
-def _quiet():
-    """Keep orca-core's prints and warnings off the terminal: the driver reports problems
-    itself, in one line (they are kept at debug level on ``jacctl.orca``)."""
-    out, lib = io.StringIO(), logging.getLogger("orca_core")
-    level = lib.level
-    lib.setLevel(logging.ERROR)
-    try:
-        with contextlib.redirect_stdout(out):
-            yield
-    finally:
-        lib.setLevel(level)
-        if out.getvalue().strip():
-            log.debug("orca-core: %s", out.getvalue().strip())
-
-
-@dataclass(frozen=True)
-class Grips:
-    """Grip pose of all 17 joints (rad, by name); excitation poses (K, N), WRITING_JOINTS order."""
-
-    q_grip: dict[str, float]
-    poses: np.ndarray
-    source: str
-
-
-def load_grips(path: str | Path | None, neutral_deg: dict[str, float],
-               amplitude: float) -> Grips:
-    """The grip pose and the excitation poses, from ``path`` or from defaults.
-
-    File format (JSON)::
-
-        {"units": "deg",                       # or "rad" (the default)
-         "q_grip": {"thumb_cmc": 2.0, ...},    # any of the 17 joints; missing: neutral pose
-         "grip_poses": [{"thumb_mcp": 40, ...}, ...]}   # K >= 1 poses, dicts over the 10
-                                                # writing joints (missing: q_grip) or lists
-                                                # of 10 in WRITING_JOINTS order
-
-    Without a file: q_grip is the config's neutral pose and the six poses are
-    q_grip + ``amplitude`` * :data:`DEFAULT_EXCITATION`. These are not a pen grasp;
-    pose the hand around the pen and write your own file (docs/orca.md).
-    """
-    neutral = {j: math.radians(float(neutral_deg.get(j, 0.0))) for j in ALL_JOINTS}
-    if not path:
-        q = neutral
-        poses = np.array([q[j] for j in WRITING_JOINTS]) + amplitude * DEFAULT_EXCITATION
-        return Grips(q, poses, "defaults from the config's neutral pose (no grips file)")
-    try:
-        d = json.loads(Path(path).read_text())
-        units = d.get("units", "rad")
-        if units not in ("rad", "deg"):
-            raise ValueError(f"units must be 'rad' or 'deg', not {units!r}")
-        k = math.pi / 180 if units == "deg" else 1.0
-        q = dict(neutral)
-        for name, v in dict(d.get("q_grip", {})).items():
-            if name not in ALL_JOINTS:
-                raise ValueError(f"unknown joint {name!r} in q_grip")
-            q[name] = float(v) * k
-        rows = []
-        for pose in d["grip_poses"]:
-            if isinstance(pose, dict):
-                bad = set(pose) - set(WRITING_JOINTS)
-                if bad:
-                    raise ValueError(f"grip pose names non-writing joints {sorted(bad)}")
-                rows.append([float(pose[j]) * k if j in pose else q[j] for j in WRITING_JOINTS])
-            else:
-                if len(pose) != len(WRITING_JOINTS):
-                    raise ValueError(f"a grip pose list needs {len(WRITING_JOINTS)} values")
-                rows.append([float(v) * k for v in pose])
-        if not rows:
-            raise ValueError("grip_poses is empty")
-    except FileNotFoundError:
-        raise JacctlError(f"grips file {path} does not exist") from None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise JacctlError(f"grips file {path} is not an ORCA grips file: {_one_line(exc)}") \
-            from None
-    return Grips(q, np.array(rows, float), f"grips file {path}")
 
 
 class OrcaHand(Hand):
@@ -180,7 +39,8 @@ class OrcaHand(Hand):
 
     @dataclass(frozen=True)
     class Config:
-        task: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        axes: str = param("xy", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+        task: str = deprecated_task()
         port: str = param("", "motor bus serial port, e.g. /dev/ttyUSB0; empty = auto-detect")
         folder: str = param("~/.jacctl/orca",
                             "user folder of config.yaml, calibration.yaml and grips.json")
@@ -201,6 +61,8 @@ class OrcaHand(Hand):
         watchdog_s: float = param(0.5, "hold when no command came for this long (s); 0 = off",
                                   "[0, 10]")
         connect_timeout: float = param(5.0, "give up connecting after this long (s)", "(0, 60]")
+        release_on_close: bool = param(False, "disable torque when the run ends (the fingers "
+                                              "relax, the pen may drop); default: keep holding")
 
     def __init__(self, config: Config = Config()):
         self.config = config
@@ -349,7 +211,7 @@ class OrcaHand(Hand):
             joints=WRITING_JOINTS, lower=lower, upper=upper,
             max_rate=np.full(n, float(c.max_rate)),
             q_grip=q_all[:n].copy(), grip_poses=np.clip(grips.poses, lower, upper),
-            task_axes=c.task,
+            task_axes=axes_of(c),
             extra={"grips": grips.source, "held_joints": HELD_JOINTS,
                    "config": cfg_path or f"bundled {c.model}", "calibration": cal_path,
                    "port": orca.config.port, "mock": c.mock},
@@ -455,8 +317,28 @@ class OrcaHand(Hand):
             self._target = self._cmd.copy()
 
     def close(self) -> None:
-        """Hold, stream the held command briefly, stop the stream and disconnect."""
+        """Hold, stream the held command briefly, stop the stream and let go of the port
+        with torque on (:func:`_keep_torque`); ``hand.release_on_close`` releases instead."""
         _OPEN.discard(self)
+        self._stop_stream()
+        orca, self._orca = self._orca, None
+        if orca is not None:
+            (_release if self.config.release_on_close else _keep_torque)(orca)
+
+    def release(self) -> None:
+        """Let go of the pen: orca-core's ``disconnect()``, which disables torque.
+
+        On an open hand it stops the stream first; on a closed one it connects (which
+        leaves torque as it is) only to disconnect, as ``jacctl release --hand orca`` does."""
+        _OPEN.discard(self)
+        self._stop_stream()
+        orca, self._orca = self._orca, None
+        if orca is None:
+            orca = self._load(*self.paths()[:2])
+            self._connect(orca)
+        _release(orca)
+
+    def _stop_stream(self) -> None:
         if self._thread is not None:
             self.hold()
             if self._thread.is_alive():
@@ -464,15 +346,6 @@ class OrcaHand(Hand):
             self._stop.set()
             self._thread.join(2.0)
             self._thread = None
-        orca, self._orca = self._orca, None
-        if orca is not None:
-            try:
-                with _quiet():
-                    ok, msg = orca.disconnect()
-                if not ok:
-                    log.warning("orca: %s", msg)
-            except Exception as exc:  # noqa: BLE001 - closing must not raise over the cause
-                log.warning("orca: disconnect failed: %s", _one_line(exc))
 
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
@@ -482,8 +355,3 @@ _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
 def _close_all() -> None:  # an interpreter that exits with a hand open still holds and closes it
     for hand in list(_OPEN):
         hand.close()
-
-
-@hookimpl
-def jacctl_plugins():
-    return [Plugin("hand", "orca", OrcaHand)]

@@ -1,0 +1,124 @@
+"""Described hands: a MuJoCo hand built from a :class:`HandDescription` and a grasp file.
+
+* :class:`DescribedHand` builds its scene from ``description_for(config)`` and the grasp
+  file, and makes its grasp with the generic pipeline (``jacctl grasp``);
+* :class:`PackagedHand` takes its description from a class attribute ``DESCRIPTION``
+  (the packaged ``wuji`` and ``orca-sim``, and third-party packages);
+* :class:`DescribedHandConfig` is the config base they require: the MuJoCo hand fields
+  (axes, grasp, rate limit, start noise, push) plus the grip box.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jacctl import JacctlError, param
+
+from ..axes import axes_of
+from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from .description import HandDescription
+from .scene import Scene
+
+#: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
+#: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
+#: of the excitation's command increments (see docs/hands.md, wuji)
+DEFAULT_GAINS = {
+    "estimator.rls": {"r": 0.01, "p_init": 0.01, "p_floor": 0.01, "forgetting": 0.999},
+    "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
+    "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
+}
+
+
+@dataclass(frozen=True)
+class DescribedHandConfig(MujocoHandConfig):
+    """The MuJoCo hand fields plus the grip box of a described hand."""
+
+    grip_box: float = param(-1.0, "largest distance of any command from the grip (rad); "
+                                  "-1 = the description's, 0 = no box", "[-1, 10]")
+
+
+class DescribedHand(MujocoHand):
+    """A MuJoCo hand built from a :class:`HandDescription` and a grasp file.
+
+    A subclass implements the classmethod ``description_for(config)`` and sets
+    ``plugin_name`` and ``Config`` (a :class:`DescribedHandConfig`)."""
+
+    Config = DescribedHandConfig
+    plugin_name = "mjcf"
+
+    def description(self) -> HandDescription:
+        return type(self).description_for(self.config)
+
+    @classmethod
+    def description_for(cls, config) -> HandDescription:
+        raise NotImplementedError
+
+    @classmethod
+    def recommended(cls, config) -> dict[str, dict]:
+        try:
+            desc = cls.description_for(config)
+        except JacctlError:
+            return DEFAULT_GAINS
+        return {k: dict(v) for k, v in (desc.gains or DEFAULT_GAINS).items()}
+
+    @classmethod
+    def make_grasp(cls, config, log=print, **search) -> dict:
+        """The generic pipeline (:func:`jacctl_hands.grasping.pipeline.make_grasp`)."""
+        from .pipeline import make_grasp
+
+        desc = cls.description_for(config)
+        log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
+            f"{len(desc.controlled)} joints")
+        return make_grasp(desc, log=log, **search)
+
+    def _grasp_file(self, desc: HandDescription) -> Path:
+        path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
+        if path is None or not path.exists():
+            raise JacctlError(
+                f"hand {desc.name!r} has no grasp file{f' ({path})' if path else ''}; make one "
+                f"with: jacctl grasp --hand {self.plugin_name} ... --out FILE, then "
+                f"--set hand.grasp=FILE")
+        return path
+
+    def _build(self):
+        desc = self.description()
+        path = self._grasp_file(desc)
+        grasp = Grasp.load(path)
+        if list(grasp.controlled) != list(desc.controlled):
+            raise JacctlError(f"grasp file {path} controls {list(grasp.controlled)}, "
+                              f"hand {desc.name!r} controls {list(desc.controlled)}")
+        S = Scene(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
+        if S.m.nq != grasp.qpos.size or S.m.nu != grasp.ctrl.size:
+            raise JacctlError(f"grasp file {path} does not fit the model of hand {desc.name!r}")
+        return S.m, grasp
+
+    def open(self, rng):
+        info = super().open(rng)
+        desc = self.description()
+        if desc.joints:
+            info = dataclasses.replace(info, joints=tuple(desc.joints))
+        box = self.config.grip_box
+        box = desc.grip_box if box < 0 else box
+        if box:
+            info = dataclasses.replace(info, grip_box=np.full(info.n, float(box)))
+        self.info = info
+        return info
+
+
+class PackagedHand(DescribedHand):
+    """A described hand whose description ships with its package (class attribute
+    ``DESCRIPTION``: a :class:`HandDescription` dict; the config's axes win)."""
+
+    DESCRIPTION: dict = {}
+
+    def __init__(self, config):
+        super().__init__(config)
+        self.description_for(config).resolve(self.DESCRIPTION["model"])  # fail early: no package
+
+    @classmethod
+    def description_for(cls, config) -> HandDescription:
+        return HandDescription.from_dict(dict(cls.DESCRIPTION, axes=axes_of(config, note=False)))

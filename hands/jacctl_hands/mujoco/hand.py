@@ -1,0 +1,222 @@
+"""A MuJoCo hand holding a pen: the base the simulated hand plugins share.
+
+A subclass supplies ``_build() -> (MjModel, Grasp)`` and a ``Config`` that subclasses
+:class:`MujocoHandConfig`; it may contribute its own grasp maker for ``jacctl grasp`` by
+overriding the classmethod :meth:`MujocoHand.make_grasp`. The model must contain a
+keyframe ``grasp`` in which the pen is held, a site ``pen_tip`` on the pen body,
+and position actuators for the controlled joints. The command space is
+``data.ctrl`` of the controlled actuators; the measured joints are their
+``actuator_length`` / ``actuator_velocity`` (which also covers tendon-driven joints).
+
+The paper frame of a simulated hand is the world frame (x, y horizontal, z up).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
+from jacctl.metrics import recovery
+
+from ..axes import axes_of, deprecated_task
+
+
+@dataclass(frozen=True)
+class MujocoHandConfig:
+    """Fields every MuJoCo hand has; a hand's ``Config`` subclasses this and adds its own."""
+
+    axes: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+    task: str = deprecated_task()
+    grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
+    max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
+    start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
+                               "[0, 0.05]")
+    push_at: float = param(-1.0, "push the pen at this simulated time (s); -1 = never",
+                           "[-1, inf)")
+    push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
+    push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A pen grasp: the keyframe, the controlled actuators and the excitation poses."""
+
+    qpos: np.ndarray
+    ctrl: np.ndarray
+    controlled: tuple[str, ...]
+    grip_poses: np.ndarray
+    scene: dict
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Grasp":
+        try:
+            d = json.loads(Path(path).read_text())
+            return cls(
+                qpos=np.asarray(d["qpos"], float),
+                ctrl=np.asarray(d["ctrl"], float),
+                controlled=tuple(d["controlled"]),
+                grip_poses=np.asarray(d["grip_poses"], float),
+                scene=dict(d.get("scene", {})),
+            )
+        except FileNotFoundError:
+            raise JacctlError(f"grasp file {path} does not exist") from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
+
+
+class MujocoHand(SimulatedHand):
+    """Shared MuJoCo plumbing: keyframe start, ctrl commands, tip and grasp checks."""
+
+    #: distance the pen may move away from its grasped position before it counts as lost (m)
+    lost_distance = 0.03
+    #: how long the pen may touch no finger before it counts as lost (s)
+    lost_contact_s = 0.5
+
+    Config = MujocoHandConfig
+
+    def _build(self) -> tuple[mujoco.MjModel, Grasp]:
+        raise NotImplementedError
+
+    @classmethod
+    def make_grasp(cls, config, log=print, **search) -> dict:
+        """Find and validate a grasp for ``jacctl grasp``: the grasp file's content (with
+        ``validation``, a report with ``passed`` and ``failed``). ``search`` holds the
+        command's options (``squeeze``: forces to try, N; ``tilt_deg``: pen tilt, deg).
+        A hand that can make its grasp overrides this classmethod."""
+        raise JacctlError(f"hand {cls.__name__} has no grasp maker; jacctl grasp works for "
+                          "described hands (wuji, orca-sim, mjcf, a DescribedHand) and shadow")
+
+    def __init__(self, config):
+        if not isinstance(config, MujocoHandConfig):
+            raise TypeError(f"{type(self).__name__}.Config must subclass MujocoHandConfig "
+                            f"(jacctl_hands.api), not {type(config).__name__}")
+        self.config = config
+        self.axes = axes_of(config)
+        if len(config.push_force) != 3:
+            raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
+
+    def open(self, rng: np.random.Generator) -> HandInfo:
+        model, grasp = self._build()
+        self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "grasp")
+        if key >= 0:
+            mujoco.mj_resetDataKeyframe(model, self.data, key)
+        else:
+            self.data.qpos[:] = grasp.qpos
+            self.data.ctrl[:] = grasp.ctrl
+        mujoco.mj_forward(model, self.data)
+        ids = []
+        for name in grasp.controlled:
+            i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+            if i < 0:
+                raise JacctlError(f"grasp names actuator {name!r}, which the model does not have")
+            ids.append(i)
+        self.ids = np.array(ids)
+        self.tip_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "pen_tip")
+        self.pen_body = int(model.site_bodyid[self.tip_id])
+        self.pen_geoms = set(np.flatnonzero(model.geom_bodyid == self.pen_body).tolist())
+        self.world_geoms = set(np.flatnonzero(model.geom_bodyid == 0).tolist())
+        self.pen_start = self.data.xpos[self.pen_body].copy()
+        self.paper_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "paper")
+        self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
+        self._last_contact_t = self.data.time
+
+        lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
+        q_grip = np.clip(self.data.ctrl[self.ids].copy(), lower, upper)
+        start_noise = self.config.start_noise
+        if start_noise:
+            q_grip = np.clip(q_grip + rng.uniform(-start_noise, start_noise, q_grip.size),
+                             lower, upper)
+        self.data.ctrl[self.ids] = q_grip
+        self.info = HandInfo(
+            joints=tuple(n.split(":")[-1].removeprefix("A_") for n in grasp.controlled),
+            lower=lower, upper=upper,
+            max_rate=np.full(len(ids), float(self.config.max_rate)),
+            q_grip=q_grip, grip_poses=np.clip(grasp.grip_poses, lower, upper),
+            task_axes=self.axes,
+        )
+        return self.info
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def advance(self, t: float) -> None:
+        """Step to time ``t``; a configured push on the pen (``push_*`` fields) is applied
+        as an external force on the pen body over [push_at, push_at + push_s)."""
+        dt = self.model.opt.timestep
+        n = int(round((t - self.data.time) / dt))
+        c = self.config
+        t0, t1 = c.push_at, c.push_at + c.push_s
+        if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
+            if n > 0:
+                mujoco.mj_step(self.model, self.data, nstep=n)
+            return
+        for _ in range(n):  # step by step only while a push may start or end
+            on = t0 <= self.data.time < t1
+            self.data.xfrc_applied[self.pen_body, :3] = c.push_force if on else 0.0
+            mujoco.mj_step(self.model, self.data)
+        self.data.xfrc_applied[self.pen_body, :3] = 0.0
+
+    def on_phase(self, phase: str) -> None:
+        """At the start of tracking, bring the paper (if any) up against the tip."""
+        if phase == "track" and self.paper_geom >= 0:
+            body = int(self.model.geom_bodyid[self.paper_geom])
+            tip = self.data.site_xpos[self.tip_id]
+            press = self.paper_press()
+            self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
+
+    def paper_press(self) -> float:
+        """How far the paper is pressed into the tip when it comes up (m); a hand with a
+        paper surface overrides this."""
+        return 0.0
+
+    def _record_ink(self) -> None:
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            pair = {int(c.geom1), int(c.geom2)}
+            if self.paper_geom in pair and pair & self.pen_geoms:
+                tip = d.site_xpos[self.tip_id]
+                self.ink.append((float(d.time), float(tip[0]), float(tip[1])))
+                return
+
+    def close(self) -> None:
+        """Write ``ink.csv`` (where the tip touched the paper) into the run folder."""
+        if self.paper_geom >= 0 and self.run_dir is not None:
+            np.savetxt(self.run_dir / "ink.csv", np.array(self.ink).reshape(-1, 3),
+                       delimiter=",", header="t,x,y", comments="", fmt="%.9g")
+
+    def read(self):
+        if self.paper_geom >= 0:
+            self._record_ink()
+        return (self.data.actuator_length[self.ids].copy(),
+                self.data.actuator_velocity[self.ids].copy())
+
+    def command(self, q) -> None:
+        self.data.ctrl[self.ids] = q
+
+    def summary(self, t, x_ref, x) -> dict:
+        """With a push configured: its peak error, time back under 1 mm, and whether it did."""
+        push_at = self.config.push_at
+        return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
+
+    def true_tip(self):
+        return self.data.site_xpos[self.tip_id].copy()
+
+    def pen_held(self) -> bool:
+        if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:
+            return False
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if (g1 in self.pen_geoms) != (g2 in self.pen_geoms):
+                other = g2 if g1 in self.pen_geoms else g1
+                if other not in self.world_geoms:
+                    self._last_contact_t = d.time
+                    return True
+        return d.time - self._last_contact_t <= self.lost_contact_s
