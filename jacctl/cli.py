@@ -139,6 +139,8 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
     on_step, observers = _observers(pm, dict(video=video, fps=video_fps, size=video_size,
                                              viewer=viewer, speed=speed))
     parts = api.build(p, pm)
+    for obs in observers:  # before the hand opens: can this observer serve these parts?
+        getattr(obs, "check", lambda parts: None)(parts)
     click.echo(
         f"jacctl run: hand={p.names['hand']} task={p.names['task']} sensor={p.names['sensor']} "
         f"estimator={p.names['estimator']} controller={p.names['controller']} seed={p.run.seed}",

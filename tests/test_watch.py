@@ -32,6 +32,13 @@ def test_viewer_without_display_fails_in_one_line_before_the_hand_moves(tmp_path
     assert not (tmp_path / "run").exists()  # no run folder: nothing started
 
 
+def test_video_of_a_hardware_hand_fails_before_it_opens(tmp_path):
+    r = jacctl("run", "--hand", "orca", "--sensor", "ground-truth", "--video",
+               str(tmp_path / "v.mp4"), "--out", str(tmp_path / "run"))
+    assert r.returncode == 2 and "--video needs a simulated MuJoCo hand" in r.stderr
+    assert not (tmp_path / "run").exists()
+
+
 def test_dry_run_prints_the_config_and_plan_without_a_hand(tmp_path):
     r = jacctl("run", "--dry-run", "--hand", "orca", "--duration", "20", "--out",
                str(tmp_path / "run"))

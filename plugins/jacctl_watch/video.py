@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from jacctl import JacctlError
+from jacctl import JacctlError, SimulatedHand
 
 from .scene import Overlay, frame_camera, inset
 
@@ -101,6 +101,12 @@ class VideoRecorder:
         Encoder.check()
         self.painter = self.encoder = None
         self.overlay, self.next_t, self.off = Overlay(), None, False
+
+    def check(self, parts) -> None:
+        """Before the hand opens: only a simulated (MuJoCo) hand can be shown."""
+        if not isinstance(parts["hand"], SimulatedHand):
+            raise JacctlError(f"--video needs a simulated MuJoCo hand; "
+                              f"{type(parts['hand']).__name__} is hardware")
 
     def __call__(self, step, parts) -> None:
         if self.off:

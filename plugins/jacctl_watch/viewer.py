@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import time
 
-from jacctl import JacctlError
+from jacctl import JacctlError, SimulatedHand
 
 from .scene import Overlay, frame_camera
 
@@ -31,6 +31,12 @@ class Viewer:
             raise JacctlError(f"--speed {speed}: expected a factor in (0, 1000]")
         self.speed, self.handle, self.overlay = speed, None, Overlay()
         self.wall0 = self.t0 = None
+
+    def check(self, parts) -> None:
+        """Before the hand opens: only a simulated (MuJoCo) hand can be shown."""
+        if not isinstance(parts["hand"], SimulatedHand):
+            raise JacctlError(f"--viewer needs a simulated MuJoCo hand; "
+                              f"{type(parts['hand']).__name__} is hardware")
 
     def __call__(self, step, parts) -> None:
         self.overlay.add(step)
