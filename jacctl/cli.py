@@ -137,7 +137,8 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, config_f
         click.echo(plan_text(p, pm))
         return
     on_step, observers = _observers(pm, dict(video=video, fps=video_fps, size=video_size,
-                                             viewer=viewer, speed=speed))
+                                             viewer=viewer, speed=speed,
+                                             track_s=p.run.duration))
     parts = api.build(p, pm)
     for obs in observers:  # before the hand opens: can this observer serve these parts?
         getattr(obs, "check", lambda parts: None)(parts)

@@ -36,10 +36,12 @@ def jacctl_observers(options):
     if options.get("viewer"):
         from .viewer import Viewer
 
-        out.append(Viewer(speed=float(options.get("speed") or 1.0)))
+        out.append(Viewer(speed=float(options.get("speed") or 1.0),
+                          track_s=float(options.get("track_s") or 0.0)))
     if options.get("video"):
         from .video import VideoRecorder
 
         out.append(VideoRecorder(options["video"], fps=options.get("fps") or 30,
-                                 size=options.get("size") or "640x480"))
+                                 size=options.get("size") or "640x480",
+                                 track_s=float(options.get("track_s") or 0.0)))
     return out

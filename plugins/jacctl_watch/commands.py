@@ -72,7 +72,8 @@ def replay(run_dir, video, fps, size):
         for k in range(frames):
             i = int(np.searchsorted(t[:n], t[0] + k / rec.fps + 1e-9, side="right")) - 1
             pose(i)
-            overlay.target = list(ref[: i + 1][track[: i + 1]])  # as drawn live: so far
+            overlay.target = list(ref[: i + 1][track[: i + 1]])
+            overlay.path = ref[:n][track] if overlay.target else None  # live: from tracking on
             overlay.trace = list(true[: i + 1][track[: i + 1]])
             enc.write(painter.render(overlay))
     finally:

@@ -74,24 +74,34 @@ def thin(points: np.ndarray, n: int = 600) -> np.ndarray:
 
 
 class Overlay:
-    """The target path and the achieved trace, collected from the logged steps."""
+    """The target path (the whole path once tracking starts, where the task is known;
+    else the reference so far) and the achieved trace, from the logged steps."""
 
     def __init__(self):
         self.target: list[np.ndarray] = []
         self.trace: list[np.ndarray] = []
+        self.path: np.ndarray | None = None  # the whole target path, once known
 
-    def add(self, step) -> None:
-        if step.phase == 2:
-            self.target.append(np.asarray(step.x_ref, float))
-            self.trace.append(np.asarray(step.x_true, float))
+    def add(self, step, task=None, track_s: float = 0.0) -> None:
+        """Collect one step; at the first tracking step sample the whole target path from
+        ``task.reference`` over ``track_s`` (0 = the task's duration), if a task is given."""
+        if step.phase != 2:
+            return
+        if not self.target and task is not None:
+            T = track_s or float(getattr(task, "duration", 0.0))
+            if T > 0:
+                ts = np.linspace(0.0, T, min(2000, max(2, int(T * 20))))
+                self.path = np.array([np.asarray(task.reference(t)[0], float) for t in ts])
+        self.target.append(np.asarray(step.x_ref, float))
+        self.trace.append(np.asarray(step.x_true, float))
 
     def target_path(self, path=None) -> np.ndarray:
+        path = path if path is not None else self.path
         return path if path is not None else np.array(self.target).reshape(-1, 3)
 
     def draw(self, scene, path: np.ndarray | None = None) -> None:
         """Draw the whole target ``path`` if known (else the target so far) and the trace."""
-        target = path if path is not None else np.array(self.target).reshape(-1, 3)
-        add_polyline(scene, thin(target), TARGET_RGBA)
+        add_polyline(scene, thin(self.target_path(path)), TARGET_RGBA)
         add_polyline(scene, thin(np.array(self.trace).reshape(-1, 3)), TRACE_RGBA)
 
 

@@ -92,8 +92,9 @@ class VideoRecorder:
 
     serves = ("video",)
 
-    def __init__(self, path: str, fps: float = 30, size: str = "640x480"):
+    def __init__(self, path: str, fps: float = 30, size: str = "640x480", track_s: float = 0.0):
         self.path, self.fps, self.size = str(path), float(fps), parse_size(size)
+        self.track_s = track_s  # tracking time (s) for the target path; 0 = the task's
         if not self.path.lower().endswith(".mp4"):
             raise JacctlError(f"--video {self.path}: the file name must end in .mp4")
         if not 1 <= self.fps <= 120:
@@ -111,7 +112,7 @@ class VideoRecorder:
     def __call__(self, step, parts) -> None:
         if self.off:
             return
-        self.overlay.add(step)
+        self.overlay.add(step, parts.get("task"), self.track_s)
         if self.painter is None:
             hand = parts["hand"]
             if getattr(hand, "model", None) is None or getattr(hand, "data", None) is None:

@@ -23,13 +23,14 @@ class Viewer:
 
     serves = ("viewer",)
 
-    def __init__(self, speed: float = 1.0):
+    def __init__(self, speed: float = 1.0, track_s: float = 0.0):
         if not display_available():
             raise JacctlError("--viewer needs a display (DISPLAY is not set); record "
                               "offscreen instead with --video FILE.mp4")
         if not 0 < speed <= 1000:
             raise JacctlError(f"--speed {speed}: expected a factor in (0, 1000]")
         self.speed, self.handle, self.overlay = speed, None, Overlay()
+        self.track_s = track_s
         self.wall0 = self.t0 = None
 
     def check(self, parts) -> None:
@@ -39,7 +40,7 @@ class Viewer:
                               f"{type(parts['hand']).__name__} is hardware")
 
     def __call__(self, step, parts) -> None:
-        self.overlay.add(step)
+        self.overlay.add(step, parts.get("task"), self.track_s)
         if self.handle is None:
             import mujoco.viewer
 
