@@ -141,8 +141,11 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrit
         click.echo(plan_text(p, pm))
         return
     on_step, observers = _observers(pm, dict(video=video, fps=video_fps, size=video_size,
-                                             viewer=viewer, speed=speed))
+                                             viewer=viewer, speed=speed,
+                                             track_s=p.run.duration))
     parts = api.build(p, pm)
+    for obs in observers:  # before the hand opens: can this observer serve these parts?
+        getattr(obs, "check", lambda parts: None)(parts)
 
     def announce(path):  # only once the run can start: a refusal stays one line
         click.echo(

@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from jacctl import JacctlError
+from jacctl import JacctlError, SimulatedHand
 
 from .scene import Overlay, frame_camera, inset
 
@@ -92,8 +92,9 @@ class VideoRecorder:
 
     serves = ("video",)
 
-    def __init__(self, path: str, fps: float = 30, size: str = "640x480"):
+    def __init__(self, path: str, fps: float = 30, size: str = "640x480", track_s: float = 0.0):
         self.path, self.fps, self.size = str(path), float(fps), parse_size(size)
+        self.track_s = track_s  # tracking time (s) for the target path; 0 = the task's
         if not self.path.lower().endswith(".mp4"):
             raise JacctlError(f"--video {self.path}: the file name must end in .mp4")
         if not 1 <= self.fps <= 120:
@@ -102,10 +103,16 @@ class VideoRecorder:
         self.painter = self.encoder = None
         self.overlay, self.next_t, self.off = Overlay(), None, False
 
+    def check(self, parts) -> None:
+        """Before the hand opens: only a simulated (MuJoCo) hand can be shown."""
+        if not isinstance(parts["hand"], SimulatedHand):
+            raise JacctlError(f"--video needs a simulated MuJoCo hand; "
+                              f"{type(parts['hand']).__name__} is hardware")
+
     def __call__(self, step, parts) -> None:
         if self.off:
             return
-        self.overlay.add(step)
+        self.overlay.add(step, parts.get("task"), self.track_s)
         if self.painter is None:
             hand = parts["hand"]
             if getattr(hand, "model", None) is None or getattr(hand, "data", None) is None:
