@@ -35,7 +35,7 @@ from .loop import Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
 from .plots import write_figures
 from .plugins import KINDS, PluginManager, hookimpl
-from .runlog import RunFolder, StepLog, read_steps, to_toml
+from .runlog import RunFolder, StepLog, block, read_steps, to_toml
 
 DEFAULTS = {
     "hand": "shadow",
@@ -258,8 +258,8 @@ def tracking_rows(run_dir: str | Path) -> tuple[dict[str, np.ndarray], int]:
     (``t``, ``x_ref``, ``x``, ``x_true``), and the number of rows of the whole log."""
     steps, rows, _ = read_steps(Path(run_dir) / "steps.csv", TRACK_COLUMNS, phase=2)
     out = {"t": steps.get("t", np.zeros(0))}
-    for k in ("x_ref", "x", "x_true"):
-        out[k] = np.column_stack([steps[f"{k}_{a}"] for a in "xyz"]) if "t" in steps \
+    for k in ("x_ref", "x", "x_true"):  # views of the one array read (no copies)
+        out[k] = block(steps, [f"{k}_{a}" for a in "xyz"]) if "t" in steps \
             else np.zeros((0, 3))
     return out, rows
 

@@ -8,7 +8,7 @@
   a +-RMS envelope (RMS of |e_xy| over a sliding window of ``window`` s, default a
   tenth of the tracking time within [2, 30] s), and |e_xy| with the same RMS;
 * ``letters.png`` for a ``letters`` run: one panel per letter with its own mean and
-  p95 error.
+  p95 error (the first ``MAX_PANELS``, 56, of a long run).
 
 The achieved tip is the true tip where the log has it (simulation), else the
 measured one, as for the metrics. Only the tracking phase is drawn. A run that
@@ -23,11 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .runlog import load_run
+from .runlog import block, load_run
 from .runlog import read_steps as _read_steps
 
-_COLS = ["t", "phase", "x_ref_x", "x_ref_y", "x_ref_z", "x_x", "x_y", "x_z",
-         "x_true_x", "x_true_y", "x_true_z"]
+_COLS = ["t", "x_ref_x", "x_ref_y", "x_x", "x_y", "x_true_x", "x_true_y"]  # in-plane only
 
 
 def read_steps(path: str | Path) -> dict[str, np.ndarray]:
@@ -37,14 +36,23 @@ def read_steps(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def _tracking(steps: dict) -> dict:
+    """Tracking rows as arrays over the axes present: t (since tracking start), ref, x
+    (the true tip where known, else the measured one). Rows of other phases are dropped
+    where a ``phase`` column is given."""
     n = len(steps.get("t", ()))
-    m = steps["phase"] == 2 if n else np.zeros(0, bool)
-    t = steps["t"][m]
-    ref = np.column_stack([steps[f"x_ref_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
-    xt = np.column_stack([steps[f"x_true_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
-    xm = np.column_stack([steps[f"x_{a}"][m] for a in "xyz"]) if n else np.zeros((0, 3))
+    axes = [a for a in "xyz" if f"x_ref_{a}" in steps]
+    m = steps["phase"] == 2 if n and "phase" in steps else None
+
+    def get(prefix):
+        if not n:
+            return np.zeros((0, len(axes)))
+        arr = block(steps, [f"{prefix}_{a}" for a in axes])
+        return arr if m is None else arr[m]
+
+    t = steps["t"] if m is None or not n else steps["t"][m]
+    ref, xt = get("x_ref"), get("x_true")
     truth = len(t) > 0 and np.isfinite(xt).all()
-    return {"t": t - t[0] if len(t) else t, "ref": ref, "x": xt if truth else xm,
+    return {"t": t - t[0] if len(t) else t, "ref": ref, "x": xt if truth else get("x"),
             "source": "true tip" if truth else "sensor"}
 
 
@@ -112,12 +120,14 @@ def _path_figure(tr: dict, summary: dict, out: Path) -> Path:
     if len(t) >= 2:
         k = _thin(len(t))
         draw = _drawing_mask(t, summary)
+        rk = ref[_thin(len(t), 50000)]  # the target at up to 50 000 points
         if draw is None:
-            ax.plot(ref[:, 0], ref[:, 1], color="0.72", lw=2.4, label="target", zorder=1)
+            ax.plot(rk[:, 0], rk[:, 1], color="0.72", lw=2.4, label="target", zorder=1)
         else:  # letters: strokes solid, pen travel between them dotted
-            ax.plot(*np.where(draw[:, None], ref[:, :2], np.nan).T, color="0.72", lw=2.4,
+            dk = draw[_thin(len(t), 50000)]
+            ax.plot(*np.where(dk[:, None], rk[:, :2], np.nan).T, color="0.72", lw=2.4,
                     label="target", zorder=1)
-            ax.plot(*np.where(draw[:, None], np.nan, ref[:, :2]).T, color="0.6", lw=0.8,
+            ax.plot(*np.where(dk[:, None], np.nan, rk[:, :2]).T, color="0.6", lw=0.8,
                     ls=":", label="pen travel", zorder=1)
         lw = 1.3 if draw is None else np.where(draw[k][:-1], 1.3, 0.5)  # thin on travel
         lc = _colored(ax, x[k, :2], t[k], lw=lw)
@@ -180,8 +190,11 @@ def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> P
     return out
 
 
+MAX_PANELS = 56  # letters drawn in letters.png (a long run lists the rest in summary.json)
+
+
 def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
-    letters = summary["letters"]
+    letters = summary["letters"][:MAX_PANELS]
     n = len(letters)
     cols = min(n, 7)
     rows = -(-n // cols)
@@ -208,8 +221,10 @@ def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
         if bad and m.sum() >= 2:
             ax.text(0.5, 0.02, let.get("status", ""), transform=ax.transAxes, ha="center",
                     fontsize=6, color="tab:red")
-    fig.suptitle("per letter: mean / p95 in-plane error (mm); target grey, achieved by time",
-                 fontsize=8)
+    more = len(summary["letters"]) - n
+    fig.suptitle("per letter: mean / p95 in-plane error (mm); target grey, achieved by time"
+                 + (f"\n(the first {n} of {n + more} letters; all are in summary.json)"
+                    if more > 0 else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(out)
     return out

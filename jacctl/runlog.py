@@ -275,7 +275,7 @@ def _want(name: str, columns) -> bool:
 
 
 def read_steps(path: str | Path, columns=None, phase: int | None = None,
-               chunk: int = 20000) -> tuple[dict[str, np.ndarray], int, tuple[str, ...]]:
+               chunk: int = 5000) -> tuple[dict[str, np.ndarray], int, tuple[str, ...]]:
     """Columns of ``steps.csv`` (names; ``"J_*"`` takes a prefix; None: all), only the rows
     of ``phase`` if given, read in chunks so that only the kept values are held.
 
@@ -297,31 +297,52 @@ def read_steps(path: str | Path, columns=None, phase: int | None = None,
         if phase is not None and "phase" not in header:
             raise JacctlError(f"{path} has no phase column")
         ip = header.index("phase") if phase is not None else -1
-        ncomma, parts, rows, lineno, buf = len(header) - 1, [], 0, 1, []
-
-        def parse(lines):
-            data = np.loadtxt(lines, delimiter=",", ndmin=2,
-                              usecols=keep if ip < 0 else keep + [ip])
-            if ip >= 0:
-                data = data[data[:, -1] == phase][:, :-1]
-            parts.append(data)
-
-        for line in f:
+        ncomma, rows, lineno = len(header) - 1, 0, 1
+        for line in f:  # first pass: check and count the whole rows
             lineno += 1
             if not line.endswith("\n"):
                 break  # torn last line
             if line.count(",") != ncomma:
                 raise JacctlError(f"{path} line {lineno}: {line.count(',') + 1} fields, "
                                   f"expected {len(header)}")
-            buf.append(line)
             rows += 1
+        # second pass: parse chunks into one array allocated once (no stacked copy)
+        data, n, buf = np.empty((rows, len(keep))), 0, []
+        f.seek(0)
+        f.readline()
+
+        def parse(lines):
+            nonlocal n
+            part = np.loadtxt(lines, delimiter=",", ndmin=2,
+                              usecols=keep if ip < 0 else keep + [ip])
+            if ip >= 0:
+                part = part[part[:, -1] == phase][:, :-1]
+            data[n:n + len(part)] = part
+            n += len(part)
+
+        for _, line in zip(range(rows), f):
+            buf.append(line)
             if len(buf) >= chunk:
                 parse(buf)
                 buf = []
         if buf:
             parse(buf)
-    data = np.vstack(parts) if parts else np.zeros((0, len(keep)))
-    return {c: data[:, i].copy() for i, c in enumerate(names)}, rows, header
+    data.resize((n, len(keep)), refcheck=False)  # in place: no view of it exists yet
+    # views of one (rows, columns) array in header order: neighbouring columns such as
+    # x_ref_x, x_ref_y, x_ref_z can be taken together as a view with :func:`block`
+    return {c: data[:, i] for i, c in enumerate(names)}, rows, header
+
+
+def block(steps: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
+    """Columns ``names`` of a :func:`read_steps` result as one (T, k) array: a view of the
+    array read when they are neighbours in the file (no copy), else stacked."""
+    keys = list(steps)
+    idx = [keys.index(n) for n in names]
+    base = steps[names[0]].base
+    if base is not None and base.shape == (len(steps[names[0]]), len(keys)) and \
+            idx == list(range(idx[0], idx[0] + len(idx))):
+        return base[:, idx[0]:idx[0] + len(idx)]
+    return np.column_stack([steps[n] for n in names])
 
 
 def load_run(path: str | Path, columns=None, phase: int | None = None,

@@ -334,8 +334,13 @@ class Trajectory:
             raise JacctlError(f"the path takes {total / self.speed:.0f} s at "
                               f"{self.speed:g} m/s: at most {MAX_TRACKING_S:.0f} s of "
                               "tracking are allowed")
-        P, T, S, joints, kinds = [], [], [], [], []
-        s_tot, last_t = 0.0, None
+        joints, kinds = [], []
+        if samples == 0:  # nothing to move: hold still at the start
+            self.P, self.T, self.S = pos[None].copy(), np.array([[1.0, 0.0]]), np.zeros(1)
+        else:  # filled in place: the table is the only copy (40 bytes a sample)
+            self.P, self.T, self.S = np.empty((samples, 2)), np.empty((samples, 2)), \
+                np.empty(samples)
+        s_tot, last_t, i = 0.0, None, 0
         for (seg, draw, label), L in zip(chain, lengths):
             if L < _EPS:
                 continue
@@ -345,19 +350,14 @@ class Trajectory:
             tan = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
             ds = np.linalg.norm(np.diff(p, axis=0), axis=1)
             s = s_tot + np.concatenate([[0.0], np.cumsum(ds)])
-            if P:  # a joint: both tangents are kept, the new one 1e-12 m further on
+            if i:  # a joint: both tangents are kept, the new one 1e-12 m further on
                 ang = math.degrees(math.acos(float(np.clip(last_t @ tan[0], -1.0, 1.0))))
                 joints.append((s_tot, ang))
                 s[0] += 1e-12
-            P.append(p)
-            T.append(tan)
-            S.append(s)
+            self.P[i:i + n + 1], self.T[i:i + n + 1], self.S[i:i + n + 1] = p, tan, s
+            i += n + 1
             kinds.append((draw, label, s_tot, s[-1]))
             s_tot, last_t = float(s[-1]), tan[-1]
-        if not P:
-            # nothing to move: hold still at the start
-            P, T, S = [pos[None]], [np.array([[1.0, 0.0]])], [np.array([0.0])]
-        self.P, self.T, self.S = np.vstack(P), np.vstack(T), np.concatenate(S)
         self.length = float(self.S[-1])
         # sections between stops (the ends and every corner)
         stops = [0.0] + [s for s, a in joints if a > corner] + [self.length]
@@ -503,6 +503,7 @@ class PathTask(Task):
                           c.speed, c.ramp, c.corner)
 
     def reset(self, x0, reach=None) -> None:
+        self.trajectory = None  # free the first table before the anchored one is built
         self.trajectory = self._timeline(np.asarray(x0, float), reach)
 
     def reference(self, t: float):
