@@ -70,6 +70,8 @@ def run_local(jobs: list[Job], workers: int, on_done: Callable[[dict], None]) ->
             rec = run_job(job)
             records.append(rec)
             on_done(rec)
+            if rec.get("error") == "interrupted":  # Ctrl-C stops the sweep, not just one run
+                raise KeyboardInterrupt
         return records
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
