@@ -344,3 +344,13 @@ def test_ray_backend_gives_the_local_table(tmp_path):
     assert a["rows"] == b["rows"] and len(a["rows"]) == 2
     assert (tmp_path / "ray" / "ablation.md").read_text() == \
         (tmp_path / "local" / "ablation.md").read_text()
+
+
+def test_ctrl_c_stops_a_serial_sweep(monkeypatch):
+    from jacctl_eval import sweep
+
+    done = []
+    monkeypatch.setattr(sweep, "run_job", lambda job: {"error": "interrupted", "job": job})
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_local(["a", "b", "c"], 1, done.append)
+    assert [r["job"] for r in done] == ["a"]  # the next runs never start
