@@ -126,6 +126,7 @@ class Loop:
         self.on_step, self.progress = on_step, progress
         self.outcome = Outcome()
         self.limits: list = []
+        self._checked: float | None = None  # the sensor period, once check() passed
 
     def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
         """This run's limits (built when the hand opens) applied to one command."""
@@ -151,6 +152,7 @@ class Loop:
             raise JacctlError(f"tracking time {self.tracking_s:g} s: allowed (0, "
                               f"{MAX_TRACKING_S:.0f}] s")
         self.sensor.check(self.hand)
+        self._checked = period
         return period
 
     def run(self) -> Outcome:
@@ -160,7 +162,7 @@ class Loop:
         closed; a non-finite command or a failed linear solve ends the run "aborted".
         """
         cfg, hand, out = self.cfg, self.hand, self.outcome
-        period = self.check()
+        period = self._checked if self._checked is not None else self.check()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))
         out.info = info
