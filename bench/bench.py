@@ -53,8 +53,9 @@ def bench_sim() -> None:
 
     with tempfile.TemporaryDirectory() as d:
         res = jacctl.run(hand="shadow", task="circle", seed=0, out=f"{d}/run")
+        t = jacctl.load_run(res.path, columns=["t"]).steps["t"]
     s = res.summary
-    sim_s = res.outcome.rows[-1].t if res.outcome.rows else 0.0
+    sim_s = float(t[-1]) if len(t) else 0.0
     print(f"sim   shadow circle: {sim_s:.1f} simulated s in {s['wall_s']:.2f} wall s = "
           f"{sim_s / s['wall_s']:.1f}x real time ({s['status']}, "
           f"rmse_xyz {s['metrics']['rmse_xyz_mm']:.3f} mm)")
