@@ -147,6 +147,7 @@ class Loop:
         self.on_step, self.progress = on_step, progress
         self.outcome = Outcome()
         self.limits: list = []
+        self._checked: float | None = None  # the sensor period, once check() passed
 
     def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
         """This run's limits (built when the hand opens) applied to one command."""
@@ -179,6 +180,7 @@ class Loop:
                 f"(latency + jitter), not below the loop's stale limit run.stale_s="
                 f"{self.cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
             )
+        self._checked = period
         return period
 
     def run(self) -> Outcome:
@@ -188,7 +190,7 @@ class Loop:
         closed; a non-finite command or a failed linear solve ends the run "aborted".
         """
         cfg, hand, out = self.cfg, self.hand, self.outcome
-        period = self.check()
+        period = self._checked if self._checked is not None else self.check()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))
         out.info = info
