@@ -278,7 +278,7 @@ def test_two_frames_of_latency_deliver_late_with_the_capture_time(model):
 
 
 def test_frame_clock_rates_latency_and_jitter():
-    from jacctl_plugins.aruco.sensor import FrameClock
+    from jacctl_plugins.frames import FrameClock
 
     # the paper: a 30 Hz camera, a 15 Hz loop: every other frame, at its capture time
     c = FrameClock(0.0, rate=15, camera_rate=30)

@@ -2,27 +2,27 @@
 
 A simulated camera captures the true tip of a :class:`jacctl.SimulatedHand` every
 ``1/camera_rate`` s of simulated time (``camera_rate`` 0: at the loop's ``rate``). Frame
-i is delivered ``latency`` s after its capture plus a random extra delay, uniform in
-``[0, jitter]``, and never before the frame before it. The loop reads at ``rate``: each
-read blocks until the next tick (ticks every ``1/rate`` s, the first one ``latency`` s
-after the first capture) and returns the newest frame delivered by then, stamped with
-its capture time; a tick that finds no new frame is delivered as invalid. With
-``camera_rate = rate`` and no jitter every tick gets exactly the frame captured
-``latency`` s before it. Zero-mean Gaussian noise of ``noise`` m is added per axis. For
-fault tests it can drop a fraction of updates (``dropouts``: delivered as invalid) and
-add gross errors to a fraction (``outliers``, uniform +-``outlier_size`` per axis).
-Reading it advances the simulation: the sensor is the clock.
+i arrives ``latency`` s after its capture plus a random extra delay, uniform in
+``[0, jitter]``, never before the frame before it; the loop reads at most ``rate``
+times a second and takes the newest frame that has arrived, waiting for one if none is
+new (:class:`jacctl_plugins.frames.FrameClock`, the same timing as the rendered
+``aruco`` sensor). Each measurement carries its frame's capture time, stamped with the
+simulation's own time of the captured state. Zero-mean Gaussian noise of ``noise`` m is
+added per axis. For fault tests it can drop a fraction of updates (``dropouts``:
+delivered as invalid) and add gross errors to a fraction (``outliers``, uniform
++-``outlier_size`` per axis). Reading it advances the simulation: the sensor is the clock.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from jacctl import ConfigError, JacctlError, Measurement, Plugin, Sensor, SimulatedHand
 from jacctl import hookimpl, param
+
+from .frames import FrameClock
 
 
 class GroundTruthSensor(Sensor):
@@ -70,41 +70,29 @@ class GroundTruthSensor(Sensor):
 
     def open(self, hand, rng) -> None:
         self.check(hand)
+        c = self.config
         self.hand, self.rng = hand, rng
-        self.k = 0  # index of the next tick
-        self.t0 = hand.time
-        self.frames: deque[tuple[float, float, np.ndarray]] = deque()  # (delivery, capture, tip)
-        self.next_capture = 0
-        self.last_delivery = -np.inf
-        self.last_capture = -np.inf  # of the frame the loop got last
+        self.clock = FrameClock(hand.time, c.rate, c.camera_rate, c.latency, c.jitter, rng)
+        self.next_capture = 0  # index of the next frame to snapshot
+        self.frames: dict[int, tuple[float, np.ndarray]] = {}  # index -> (stamp, tip)
 
     def _capture_until(self, t: float) -> None:
-        """Capture every frame whose capture time is at or before ``t``."""
-        c = self.config
-        while self.t0 + self.next_capture * self.frame_period <= t + 1e-12:
-            tc = self.t0 + self.next_capture * self.frame_period
-            self.hand.advance(tc)
-            extra = self.rng.uniform(0.0, c.jitter) if c.jitter else 0.0
-            self.last_delivery = max(tc + c.latency + extra, self.last_delivery)
+        """Snapshot the true tip of every frame captured at or before ``t``."""
+        while self.clock.capture(self.next_capture) <= t + 1e-12:
+            self.hand.advance(self.clock.capture(self.next_capture))
             # stamped with the simulation's own time of the captured state (within half a
-            # physics step of tc): the loop stamps its commands with the same clock
-            self.frames.append((self.last_delivery, self.hand.time, self.hand.true_tip().copy()))
+            # physics step of the nominal capture): the loop stamps commands on that clock
+            self.frames[self.next_capture] = (self.hand.time, self.hand.true_tip().copy())
             self.next_capture += 1
 
     def read(self) -> Measurement:
         c = self.config
-        tick = self.t0 + c.latency + self.k * self.period
-        self.k += 1
-        self._capture_until(tick)
-        self.hand.advance(tick)
-        newest = None
-        while self.frames and self.frames[0][0] <= tick + 1e-12:
-            newest = self.frames.popleft()
-        if newest is None or newest[1] <= self.last_capture:
-            t = self.last_capture if newest is None else newest[1]
-            return Measurement(t=t, x=np.full(3, np.nan), valid=False)
-        _, t, truth = newest
-        self.last_capture = t
+        i, _, deliver = self.clock.next()
+        self._capture_until(deliver)
+        self.hand.advance(deliver)
+        t, truth = self.frames[i]
+        for k in [k for k in self.frames if k <= i]:
+            del self.frames[k]
         x = truth + self.rng.normal(0.0, c.noise, 3) if c.noise else truth
         if c.outliers and self.rng.random() < c.outliers:
             x = x + self.rng.uniform(-c.outlier_size, c.outlier_size, 3)
