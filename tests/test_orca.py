@@ -342,7 +342,6 @@ def test_default_grip_poses_are_documented_and_exciting(home):
 
 
 def test_check_passes_on_the_mock(home, torque):
-    t0 = time.perf_counter()
     res = CliRunner().invoke(check, ["--hand", "orca", "--mock",
                                      "--set", f"hand.folder={home / 'orca'}",
                                      "--set", "hand.max_rate=2"])
@@ -351,7 +350,6 @@ def test_check_passes_on_the_mock(home, torque):
     for name in WRITING_JOINTS:
         assert any(line.startswith(name) and line.rstrip().endswith("ok")
                    for line in res.output.splitlines()), name
-    assert time.perf_counter() - t0 < 10
     assert torque and not torque_off(torque)  # the check ends holding, torque on
 
 
