@@ -1,11 +1,13 @@
 """Benchmarks (print numbers, assert nothing about time).
 
-    python bench/bench.py            # all three
+    python bench/bench.py            # all four
     python bench/bench.py step       # estimator + controller step at N = 13, m = 3
 
 1. microseconds per estimator+controller step (rls and kalman, damped-pinv) at N = 13, m = 3;
 2. simulated seconds per wall second of the Shadow circle run (settle + excitation + 90 s);
-3. wall time of the default ``jacctl run`` (a subprocess, as a user runs it).
+3. wall time of the default ``jacctl run`` (a subprocess, as a user runs it);
+4. ``overhead``: the loop's cost as a ratio to bare MuJoCo stepping of the same model with
+   the same commands (the run's logged ``q_cmd`` replayed at its capture times).
 """
 
 from __future__ import annotations
@@ -61,6 +63,29 @@ def bench_sim() -> None:
           f"rmse_xyz {s['metrics']['rmse_xyz_mm']:.3f} mm)")
 
 
+def bench_overhead() -> None:
+    import jacctl
+    from jacctl_hands.shadow import ShadowHand
+
+    with tempfile.TemporaryDirectory() as d:  # a short run first: imports, caches
+        jacctl.run(hand="shadow", task="circle", seed=0, duration=2, out=f"{d}/w", figures=False)
+        res = jacctl.run(hand="shadow", task="circle", seed=0, out=f"{d}/run", figures=False)
+        info = res.outcome.info
+        steps = jacctl.load_run(res.path).steps
+    q_cmd = np.column_stack([steps[f"q_cmd_{j}"] for j in info.joints])
+    hand = ShadowHand()
+    hand.open(np.random.default_rng(0))
+    t_start = hand.time
+    t0 = time.perf_counter()
+    for t, q in zip(steps["t"], q_cmd):
+        hand.command(q)
+        hand.advance(t_start + t)
+    bare = time.perf_counter() - t0
+    print(f"overhead  loop {res.summary['wall_s']:.2f} s vs bare mj_step with the same "
+          f"commands {bare:.2f} s: {res.summary['wall_s'] / bare:.2f}x "
+          f"({len(q_cmd)} steps; the loop's wall includes the run folder and summary)")
+
+
 def bench_cli(repeats: int = 3) -> None:
     walls = []
     for _ in range(repeats):
@@ -74,6 +99,6 @@ def bench_cli(repeats: int = 3) -> None:
 
 
 if __name__ == "__main__":
-    which = sys.argv[1:] or ["step", "sim", "cli"]
+    which = sys.argv[1:] or ["step", "sim", "cli", "overhead"]
     for name in which:
-        {"step": bench_step, "sim": bench_sim, "cli": bench_cli}[name]()
+        {"step": bench_step, "sim": bench_sim, "cli": bench_cli, "overhead": bench_overhead}[name]()
