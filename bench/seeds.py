@@ -10,7 +10,7 @@ import argparse
 import tempfile
 
 import jacctl
-from jacctl.config import parse_set
+from jacctl import parse_set
 
 
 def seed_list(spec: str) -> list[int]:

@@ -246,10 +246,9 @@ def _add_plugin_commands() -> None:
 
 def main(argv=None) -> None:
     """Console entry point: user errors become one line and exit code 2."""
-    import os
+    from .gl import use_offscreen_gl_if_headless
 
-    if not os.environ.get("DISPLAY"):  # headless: MuJoCo renders offscreen through EGL
-        os.environ.setdefault("MUJOCO_GL", "egl")
+    use_offscreen_gl_if_headless()
 
     def _term(signum, frame):
         raise KeyboardInterrupt

@@ -35,7 +35,7 @@ def read_steps(path: str | Path) -> dict[str, np.ndarray]:
     return _read_steps(path, _COLS, phase=2)[0]
 
 
-def _tracking(steps: dict) -> dict:
+def tracking(steps: dict) -> dict:
     """Tracking rows as arrays over the axes present: t (since tracking start), ref, x
     (the true tip where known, else the measured one). Rows of other phases are dropped
     where a ``phase`` column is given."""
@@ -56,7 +56,7 @@ def _tracking(steps: dict) -> dict:
             "source": "true tip" if truth else "sensor"}
 
 
-def _figure(w: float, h: float):
+def figure(w: float, h: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -78,11 +78,11 @@ def _colored(ax, xy, t, cmap="viridis", lw=1.3, vmax=None):
     return lc
 
 
-def _thin(n: int, most: int = 20000) -> np.ndarray:
+def thin(n: int, most: int = 20000) -> np.ndarray:
     return np.arange(0, n, max(1, n // most)) if n else np.zeros(0, int)
 
 
-def _sliding_rms(t: np.ndarray, e: np.ndarray, window: float) -> np.ndarray:
+def sliding_rms(t: np.ndarray, e: np.ndarray, window: float) -> np.ndarray:
     cs = np.concatenate([[0.0], np.cumsum(e * e)])
     i0 = np.searchsorted(t, t - window / 2, side="left")
     i1 = np.searchsorted(t, t + window / 2, side="right")
@@ -101,7 +101,7 @@ def _drawing_mask(t: np.ndarray, summary: dict):
     return m
 
 
-def _title(summary: dict) -> str:
+def title(summary: dict) -> str:
     met = summary.get("metrics") or {}
     parts = [summary.get("task", "run"), summary.get("status", "")]
     if met.get("mean_xy_mm") is not None:
@@ -109,22 +109,22 @@ def _title(summary: dict) -> str:
     return " | ".join(p for p in parts if p)
 
 
-def _empty(ax, text):
+def empty(ax, text):
     ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
 
 
 def _path_figure(tr: dict, summary: dict, out: Path) -> Path:
-    fig = _figure(6.4, 5.4)
+    fig = figure(6.4, 5.4)
     ax = fig.add_subplot(1, 1, 1)
     t, ref, x = tr["t"], 1e3 * tr["ref"], 1e3 * tr["x"]
     if len(t) >= 2:
-        k = _thin(len(t))
+        k = thin(len(t))
         draw = _drawing_mask(t, summary)
-        rk = ref[_thin(len(t), 50000)]  # the target at up to 50 000 points
+        rk = ref[thin(len(t), 50000)]  # the target at up to 50 000 points
         if draw is None:
             ax.plot(rk[:, 0], rk[:, 1], color="0.72", lw=2.4, label="target", zorder=1)
         else:  # letters: strokes solid, pen travel between them dotted
-            dk = draw[_thin(len(t), 50000)]
+            dk = draw[thin(len(t), 50000)]
             ax.plot(*np.where(dk[:, None], rk[:, :2], np.nan).T, color="0.72", lw=2.4,
                     label="target", zorder=1)
             ax.plot(*np.where(dk[:, None], np.nan, rk[:, :2]).T, color="0.6", lw=0.8,
@@ -137,18 +137,18 @@ def _path_figure(tr: dict, summary: dict, out: Path) -> Path:
         ax.autoscale()
         ax.legend(loc="upper right", fontsize=8, frameon=False)
     else:
-        _empty(ax, "no tracking data (the run stopped before tracking)")
+        empty(ax, "no tracking data (the run stopped before tracking)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_title(_title(summary) + f"\nachieved: {tr['source']}", fontsize=9)
+    ax.set_title(title(summary) + f"\nachieved: {tr['source']}", fontsize=9)
     fig.tight_layout()
     fig.savefig(out)
     return out
 
 
 def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> Path:
-    fig = _figure(8.0, 5.0)
+    fig = figure(8.0, 5.0)
     ax1 = fig.add_subplot(2, 1, 1)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     t = tr["t"]
@@ -156,8 +156,8 @@ def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> P
         e = 1e3 * (tr["ref"] - tr["x"])[:, :2]
         en = np.linalg.norm(e, axis=1)
         w = window or float(np.clip(t[-1] / 10, 2.0, 30.0))
-        rms = _sliding_rms(t, en, w)
-        k = _thin(len(t))
+        rms = sliding_rms(t, en, w)
+        k = thin(len(t))
         ax1.fill_between(t[k], -rms[k], rms[k], color="tab:blue", alpha=0.18, lw=0,
                          label=f"+-RMS ({w:.0f} s window)")
         ax1.plot(t[k], e[k, 0], lw=0.7, color="tab:red", label="e_x")
@@ -180,11 +180,11 @@ def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> P
                      fontsize=7, transform=ax2.get_xaxis_transform())
         ax2.set_ylim(bottom=0)
     else:
-        _empty(ax1, "no tracking data")
+        empty(ax1, "no tracking data")
     ax1.set_ylabel("error (mm)")
     ax2.set_ylabel("|e_xy| (mm)")
     ax2.set_xlabel("time in tracking (s)")
-    ax1.set_title(_title(summary), fontsize=9)
+    ax1.set_title(title(summary), fontsize=9)
     fig.tight_layout()
     fig.savefig(out)
     return out
@@ -193,12 +193,12 @@ def _error_figure(tr: dict, summary: dict, out: Path, window: float | None) -> P
 MAX_PANELS = 56  # letters drawn in letters.png (a long run lists the rest in summary.json)
 
 
-def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
+def letters_figure(tr: dict, summary: dict, out: Path) -> Path:
     letters = summary["letters"][:MAX_PANELS]
     n = len(letters)
     cols = min(n, 7)
     rows = -(-n // cols)
-    fig = _figure(max(1.55 * cols + 0.4, 4.8), 1.75 * rows + 0.5)  # wide enough for the title
+    fig = figure(max(1.55 * cols + 0.4, 4.8), 1.75 * rows + 0.5)  # wide enough for the title
     t, ref, x = tr["t"], 1e3 * tr["ref"], 1e3 * tr["x"]
     vmax = max(float(t[-1]), 1e-9) if len(t) else 1.0
     for i, let in enumerate(letters):
@@ -217,7 +217,7 @@ def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
                          fontsize=8, color="tab:red" if bad else "black")
         else:
             ax.set_title(let["letter"], fontsize=8, color="0.5")
-            _empty(ax, let.get("status", ""))
+            empty(ax, let.get("status", ""))
         if bad and m.sum() >= 2:
             ax.text(0.5, 0.02, let.get("status", ""), transform=ax.transAxes, ha="center",
                     fontsize=6, color="tab:red")
@@ -232,7 +232,7 @@ def _letters_figure(tr: dict, summary: dict, out: Path) -> Path:
 
 def _ink_figure(tr: dict, summary: dict, ink: np.ndarray, out: Path) -> Path:
     """What the pen left on the paper (``ink.csv``: t, x, y where the tip touched it)."""
-    fig = _figure(6.4, 5.4)
+    fig = figure(6.4, 5.4)
     ax = fig.add_subplot(1, 1, 1)
     if len(tr["t"]) >= 2:
         ref = 1e3 * tr["ref"]
@@ -243,12 +243,12 @@ def _ink_figure(tr: dict, summary: dict, ink: np.ndarray, out: Path) -> Path:
         xy[gap] = np.nan
         ax.plot(xy[:, 0], xy[:, 1], color="#1a2a6c", lw=1.0, label="ink", zorder=2)
     else:
-        _empty(ax, "the pen never touched the paper")
+        empty(ax, "the pen never touched the paper")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.legend(loc="upper right", fontsize=8, frameon=False)
-    ax.set_title(_title(summary) + f"\nink: {len(ink)} contact samples", fontsize=9)
+    ax.set_title(title(summary) + f"\nink: {len(ink)} contact samples", fontsize=9)
     fig.tight_layout()
     fig.savefig(out)
     return out
@@ -264,11 +264,11 @@ def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path
         return []
     run = load_run(run_dir, _COLS, phase=2)
     summary = run.summary
-    tr = _tracking(run.steps)
+    tr = tracking(run.steps)
     out = [_path_figure(tr, summary, run_dir / "path.png"),
            _error_figure(tr, summary, run_dir / "error.png", window)]
     if summary.get("letters"):
-        out.append(_letters_figure(tr, summary, run_dir / "letters.png"))
+        out.append(letters_figure(tr, summary, run_dir / "letters.png"))
     if (run_dir / "ink.csv").is_file():
         ink = np.loadtxt(run_dir / "ink.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 3)
         out.append(_ink_figure(tr, summary, ink, run_dir / "ink.png"))

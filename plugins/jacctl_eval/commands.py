@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from jacctl import JacctlError
-from jacctl.config import parse_set
+from jacctl import parse_set
 
 from . import table as tablemod
 from .conditions import CONDITIONS, select

@@ -167,9 +167,9 @@ def _stats(v: np.ndarray) -> dict[str, float | None]:
 
 def tracking(steps: dict[str, np.ndarray]) -> dict[str, Any]:
     """Tracking rows: tracking time, reference, achieved tip, |e_xy| (mm), J."""
-    from jacctl.plots import _tracking
+    from jacctl.plots import tracking
 
-    tr = _tracking(steps)
+    tr = tracking(steps)
     m = steps["phase"] == 2 if len(steps.get("t", ())) else np.zeros(0, bool)
     tr["tau0"] = float(steps["t"][m][0]) if m.any() else 0.0
     tr["e"] = 1e3 * (tr["ref"] - tr["x"])[:, :2]
@@ -215,17 +215,17 @@ def _summary(run_dir: Path) -> dict:
 def error_figure(res: dict, out: Path) -> Path:
     """Signed in-plane error with its +-RMS envelope and the Theil-Sen trend of |e|;
     below, the per-window mean and p95."""
-    from jacctl.plots import _empty, _figure, _sliding_rms, _thin, _title
+    from jacctl.plots import empty, figure, sliding_rms, thin, title
 
     tr, summary = res["tr"], res["summary"]
     t, e, en = tr["t"], tr["e"], tr["en"]
-    fig = _figure(8.4, 5.6)
+    fig = figure(8.4, 5.6)
     ax1 = fig.add_subplot(2, 1, 1)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     if len(t) >= 2:
         w = float(np.clip(t[-1] / 10, 2.0, 30.0))
-        rms = _sliding_rms(t, en, w)
-        k = _thin(len(t))
+        rms = sliding_rms(t, en, w)
+        k = thin(len(t))
         ax1.fill_between(t[k], -rms[k], rms[k], color="tab:blue", alpha=0.18, lw=0,
                          label=f"+-RMS ({w:.0f} s window)")
         ax1.plot(t[k], e[k, 0], lw=0.5, alpha=0.6, color="tab:red", label="e_x")
@@ -254,26 +254,26 @@ def error_figure(res: dict, out: Path) -> Path:
         ax2.legend(loc="upper right", fontsize=7, frameon=False, ncol=2)
         ax2.set_ylim(0, 1.2 * max(x["p95_mm"] for x in ws))
     else:
-        _empty(ax1, "no tracking data")
+        empty(ax1, "no tracking data")
     ax1.set_ylabel("in-plane error (mm)")
     ax2.set_ylabel("|e_xy| (mm)")
     ax2.set_xlabel("time in tracking (s)")
-    ax1.set_title(_title(summary), fontsize=9)
+    ax1.set_title(title(summary), fontsize=9)
     fig.tight_layout()
     fig.savefig(out)
     return out
 
 
 def conditioning_figure(res: dict, out: Path) -> Path:
-    from jacctl.plots import _empty, _figure, _thin
+    from jacctl.plots import empty, figure, thin
 
     tr, c = res["tr"], res["conditioning"]
     t = tr["t"]
-    fig = _figure(8.0, 4.6)
+    fig = figure(8.0, 4.6)
     ax1 = fig.add_subplot(2, 1, 1)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     if c.get("steps"):
-        k = _thin(len(t))
+        k = thin(len(t))
         s = c["sigma_xy"]
         ax1.plot(t[k], s[k, 0], lw=1, label="sigma1 (x, y rows)")
         ax1.plot(t[k], s[k, 1], lw=1, label="sigma2 (x, y rows)")
@@ -287,7 +287,7 @@ def conditioning_figure(res: dict, out: Path) -> Path:
         ax2.legend(loc="upper right", fontsize=7, frameon=False)
         ax2.set_ylim(bottom=1)
     else:
-        _empty(ax1, "no J logged in tracking")
+        empty(ax1, "no J logged in tracking")
     ax2.set_ylabel("in-plane condition")
     ax2.set_xlabel("time in tracking (s)")
     ax1.set_title("conditioning of the estimated in-plane Jacobian", fontsize=9)
@@ -371,7 +371,7 @@ def run_markdown(res: dict) -> str:
 
 
 def report_run(run_dir: str | Path, out: str | Path, n_windows: int = N_WINDOWS) -> dict:
-    from jacctl.plots import _letters_figure
+    from jacctl.plots import letters_figure
 
     res = analyse_run(run_dir, n_windows)
     out = Path(out)
@@ -379,7 +379,7 @@ def report_run(run_dir: str | Path, out: str | Path, n_windows: int = N_WINDOWS)
     files = [error_figure(res, out / "error_trend.png"),
              conditioning_figure(res, out / "conditioning.png")]
     if res["summary"].get("letters"):
-        files.append(_letters_figure(res["tr"], res["summary"], out / "letters.png"))
+        files.append(letters_figure(res["tr"], res["summary"], out / "letters.png"))
     data = run_json(res)
     (out / "report.json").write_text(json.dumps(data, indent=2) + "\n")
     (out / "report.md").write_text(run_markdown(res))

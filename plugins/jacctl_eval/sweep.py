@@ -40,9 +40,9 @@ class Job:
 
 def run_job(job: Job) -> dict[str, Any]:
     """The worker: one ``jacctl.run`` without figures; never raises."""
-    if not os.environ.get("DISPLAY"):
-        os.environ.setdefault("MUJOCO_GL", "egl")
     import jacctl
+
+    jacctl.use_offscreen_gl_if_headless()
 
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"condition": job.condition, "seed": job.seed, "path": job.out,
@@ -173,7 +173,7 @@ def make_jobs(conditions: Iterable, seeds: Iterable[int], base_sets: dict, hand,
     """Plan every (condition, seed) before anything runs: a bad option fails here, once.
     Jobs with the same resolved configuration are merged (see the module docstring)."""
     import jacctl
-    from jacctl.runlog import to_toml
+    from jacctl import to_toml
 
     from .conditions import resolve
 

@@ -26,8 +26,8 @@ def replay(run_dir, video, fps, size):
     """Render a run folder's logged states (state.csv) to a video of the hand writing."""
     import mujoco
 
-    from jacctl import api
-    from jacctl.runlog import load_steps
+    import jacctl
+    from jacctl import load_steps
 
     from .scene import Overlay
     from .state import FILE, load_state
@@ -38,8 +38,8 @@ def replay(run_dir, video, fps, size):
         raise JacctlError(f"{run_dir} has no config.toml and {FILE}: replay needs a folder "
                           f"written by `jacctl run` with a MuJoCo hand")
     rec = VideoRecorder(video, fps, size)  # checks the options
-    p = api.plan(file=run_dir / "config.toml")
-    pm = api.PluginManager()
+    p = jacctl.plan(file=run_dir / "config.toml")
+    pm = jacctl.PluginManager()
     hand = pm.get("hand", p.names["hand"]).factory(p.configs["hand"])
     hand.open(np.random.default_rng(p.run.seed))  # builds the scene; no physics is run
     model, data = getattr(hand, "model", None), getattr(hand, "data", None)

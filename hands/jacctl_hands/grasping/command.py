@@ -37,7 +37,7 @@ from jacctl import JacctlError
 def grasp_command(hand, out, sets, squeeze, tilt, render):
     """Find, validate and write a pen grasp for a MuJoCo hand (model-based, offline)."""
     from jacctl import PluginManager
-    from jacctl.config import build, parse_set
+    from jacctl import build_config as build, parse_set
 
     from ..mujoco import MujocoHand
     from .pipeline import write_grasp

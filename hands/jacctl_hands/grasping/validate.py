@@ -20,7 +20,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from jacctl.excitation import CatmullRomSweep
+from jacctl import CatmullRomSweep
 
 from .scene import GraspScene
 

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
-from jacctl.metrics import recovery
+from jacctl import recovery
 
 from ..axes import axes_of, deprecated_task
 

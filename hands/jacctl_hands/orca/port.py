@@ -82,7 +82,7 @@ def _release_command():
     def release_command(hand_name, mock, sets):
         """Let go of the pen: disable the hand's torque (a run ends holding it)."""
         from jacctl import PluginManager
-        from jacctl.config import build, parse_set
+        from jacctl import build_config as build, parse_set
 
         try:
             plugin = PluginManager().get("hand", hand_name)
