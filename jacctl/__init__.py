@@ -26,14 +26,14 @@ from .interfaces import (  # noqa: E402
     Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task, Timing,
 )
 from .limits import GripBox, Limit, RangeLimit, RateLimit, UnsafeCommand  # noqa: E402
-from .loop import Loop, RunConfig, Step  # noqa: E402
+from .loop import Loop, Phase, RunConfig, Step  # noqa: E402
 from .plugins import Plugin, PluginManager, hookimpl  # noqa: E402
 from .runlog import RunData, load_run, load_steps, to_toml  # noqa: E402
 from .api import plan, run  # noqa: E402
 
 __all__ = [
     # interfaces and the loop
-    "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement", "RunConfig",
+    "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement", "Phase", "RunConfig",
     "Sensor", "SimulatedHand", "Step", "Task", "Timing",
     # safety limits
     "GripBox", "Limit", "RangeLimit", "RateLimit", "UnsafeCommand",

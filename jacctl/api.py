@@ -34,16 +34,9 @@ from .errors import ConfigError, JacctlError
 from .loop import Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
 from .plots import write_figures
-from .plugins import KINDS, PluginManager, hookimpl
+from .plugins import DEFAULTS, KINDS, PluginManager, hookimpl
 from .runlog import RunFolder, StepLog, block, read_steps, to_toml
 
-DEFAULTS = {
-    "hand": "shadow",
-    "sensor": "ground-truth",
-    "estimator": "rls",
-    "controller": "damped-pinv",
-    "task": "circle",
-}
 
 
 @dataclass

@@ -19,7 +19,7 @@ from .check import check
 from .config import describe, parse_set
 from .errors import ConfigError, JacctlError
 from .metrics import NAMES
-from .plugins import KINDS, PluginManager
+from .plugins import KIND_TABLE, KINDS, PluginManager
 from .runlog import to_toml
 
 
@@ -84,12 +84,16 @@ def cli():
     """Make a robot hand write with a grasped pen by learning its task Jacobian online."""
 
 
+def kind_options(command):
+    """``--hand``, ``--sensor``, ... : one option per plugin kind (jacctl.plugins.KIND_TABLE)."""
+    for kind in reversed(KIND_TABLE):
+        command = click.option(f"--{kind.name}",
+                               help=f"{kind.name} plugin (default {kind.default})")(command)
+    return command
+
+
 @cli.command()
-@click.option("--hand", help=f"hand plugin (default {api.DEFAULTS['hand']})")
-@click.option("--task", help=f"task plugin (default {api.DEFAULTS['task']})")
-@click.option("--sensor", help=f"sensor plugin (default {api.DEFAULTS['sensor']})")
-@click.option("--estimator", help=f"estimator plugin (default {api.DEFAULTS['estimator']})")
-@click.option("--controller", help=f"controller plugin (default {api.DEFAULTS['controller']})")
+@kind_options
 @click.option("--seed", type=int, help="random seed (default 0)")
 @click.option("--duration", type=float, help="tracking time in seconds (default: the task's)")
 @click.option("--out", type=click.Path(file_okay=False), help="run folder (default runs/<...>)")

@@ -43,6 +43,7 @@ import time
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 import numpy as np
 
@@ -53,7 +54,18 @@ from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, Simulated
 from .limits import UnsafeCommand, apply_limits, default_limits
 from .timing import CommandHistory, TimingMeter
 
-PHASES = ("settle", "excite", "track")
+
+
+class Phase(IntEnum):
+    """The loop's phases, in order; ``steps.csv`` logs the number (0 settle, 1 excite,
+    2 track), ``PHASES`` the names."""
+
+    SETTLE = 0
+    EXCITE = 1
+    TRACK = 2
+
+
+PHASES = tuple(p.name.lower() for p in Phase)
 MAX_PERIOD_S = 1.0  # a sensor slower than 1 Hz cannot close the loop
 MAX_SEED = 2**63 - 1  # TOML integers are signed 64-bit
 MAX_TRACKING_S = 8 * 3600.0  # one run's tracking time
@@ -98,7 +110,7 @@ class Step:
     owns its arrays (copies), so a callback may keep it."""
 
     t: float
-    phase: int
+    phase: int  # a Phase
     valid: bool
     x_ref: np.ndarray
     x: np.ndarray
@@ -278,18 +290,18 @@ class Loop:
                 updated = est.update(dq_pair / dt, xdot, qdot)
 
             if tau < t_excite:
-                phase, q_next = 0, info.q_grip
+                phase, q_next = Phase.SETTLE, info.q_grip
             elif tau < t_track:
-                if last_phase != 1:
-                    hand.on_phase("excite")
-                phase, q_next = 1, sweep(tau - t_excite)
+                if last_phase != Phase.EXCITE:
+                    hand.on_phase(PHASES[Phase.EXCITE])
+                phase, q_next = Phase.EXCITE, sweep(tau - t_excite)
                 lo = x.copy() if lo is None else np.minimum(lo, x)
                 hi = x.copy() if hi is None else np.maximum(hi, x)
             else:
-                phase = 2
+                phase = Phase.TRACK
                 if not tracking:
                     tracking, t_start = True, m.t
-                    hand.on_phase("track")
+                    hand.on_phase(PHASES[Phase.TRACK])
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
                     if hasattr(self.controller, "set_timing"):  # not on a duck-typed one
                         self.controller.set_timing(meter.timing())
@@ -319,7 +331,8 @@ class Loop:
             out.steps += 1
             if self.on_step:
                 self.on_step(step)
-            err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if phase == 2 else 0.0
+            tracked = phase == Phase.TRACK
+            err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if tracked else 0.0
             if self.progress:
                 self.progress(tau, self.total_s, PHASES[phase], err_mm)
             prev_t, prev_x = m.t, x

@@ -28,8 +28,30 @@ import pluggy
 
 from . import config as cfgmod
 from .errors import PluginError
+from .interfaces import Controller, Estimator, Hand, Sensor, Task
 
-KINDS = ("hand", "sensor", "estimator", "controller", "task")
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One kind of plugin, defined here once: its name (the ``--NAME`` option of ``jacctl
+    run``, the ``[NAME]`` table of a run file), the interface its plugins implement, and
+    the plugin a run uses when none is named."""
+
+    name: str
+    interface: type
+    default: str
+
+
+KIND_TABLE = (
+    Kind("hand", Hand, "shadow"),
+    Kind("sensor", Sensor, "ground-truth"),
+    Kind("estimator", Estimator, "rls"),
+    Kind("controller", Controller, "damped-pinv"),
+    Kind("task", Task, "circle"),
+)
+KINDS = tuple(k.name for k in KIND_TABLE)
+DEFAULTS = {k.name: k.default for k in KIND_TABLE}
 GROUP = "jacctl"
 
 hookspec = pluggy.HookspecMarker(GROUP)
@@ -93,6 +115,7 @@ class PluginManager:
         self._pm = pluggy.PluginManager(GROUP)
         self._pm.add_hookspecs(_Specs)
         self.broken: dict[str, str] = {}  # entry-point name -> why it failed to load
+        self._table: dict[str, dict[str, Plugin]] | None = None  # filled on first use
         if entry_points:
             self._load_entry_points()
 
@@ -110,28 +133,33 @@ class PluginManager:
     def register(self, module: Any, name: str | None = None) -> None:
         """Register an in-process plugin module or object (mainly for tests and notebooks)."""
         self._pm.register(module, name=name)
+        self._table = None
 
     def unregister(self, module: Any) -> None:
         if self._pm.is_registered(module):
             self._pm.unregister(module)
+            self._table = None
 
     def step(self, step, parts: dict[str, Any]) -> None:
         """Call every ``jacctl_step`` implementation with one logged step."""
         self._pm.hook.jacctl_step(step=step, parts=parts)
 
     def all(self) -> dict[str, dict[str, Plugin]]:
-        """Every plugin by kind and name. Two plugins claiming one name is an error."""
-        table: dict[str, dict[str, Plugin]] = {k: {} for k in KINDS}
-        for impl in self._pm.hook.jacctl_plugins.get_hookimpls():
-            for plugin in impl.function():
-                other = table[plugin.kind].get(plugin.name)
-                if other is not None and other.factory is not plugin.factory:
-                    raise PluginError(
-                        f"two {plugin.kind} plugins are named {plugin.name!r}: "
-                        f"{other.factory.__module__} and {plugin.factory.__module__}"
-                    )
-                table[plugin.kind][plugin.name] = plugin
-        return table
+        """Every plugin by kind and name (collected once through the hook, then cached until
+        a module is registered or unregistered). Two plugins claiming one name is an error."""
+        if self._table is None:
+            table: dict[str, dict[str, Plugin]] = {k: {} for k in KINDS}
+            for plugins in self._pm.hook.jacctl_plugins():
+                for plugin in plugins:
+                    other = table[plugin.kind].get(plugin.name)
+                    if other is not None and other.factory is not plugin.factory:
+                        raise PluginError(
+                            f"two {plugin.kind} plugins are named {plugin.name!r}: "
+                            f"{other.factory.__module__} and {plugin.factory.__module__}"
+                        )
+                    table[plugin.kind][plugin.name] = plugin
+            self._table = table
+        return self._table
 
     def commands(self) -> list:
         """Every click command contributed by plugins, in registration order."""
