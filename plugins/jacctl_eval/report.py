@@ -313,7 +313,19 @@ def run_json(res: dict) -> dict:
         "windows": res["windows"], "trend": res["trend"], "window_trend": res["window_trend"],
         "conditioning": {k: c[k] for k in ("steps", "singular_steps", "xy", "full") if k in c},
         "letters": s.get("letters"), "disturbance": res.get("disturbance"),
+        "in_hand_share": s.get("in_hand_share"), "motion_share": s.get("motion_share"),
     }
+
+
+def moved_line(s: dict) -> list[str]:
+    """What moved the pen (summary's ``in_hand_share`` / ``motion_share``, docs/hands.md)."""
+    share, groups = s.get("in_hand_share"), s.get("motion_share") or {}
+    if share is None and not groups:
+        return []
+    parts = ", ".join(f"{g} {100 * v:.0f} %" for g, v in groups.items())
+    return ["", f"What moved the pen: in-hand share {_f(share, 3)} of the in-plane path "
+                f"variance (1 = fingers only, relative to the palm)"
+                + (f"; commanded motion by joint group: {parts}." if parts else ".")]
 
 
 def run_markdown(res: dict) -> str:
@@ -323,7 +335,8 @@ def run_markdown(res: dict) -> str:
          f"**{s.get('status')}**" + (f" ({s['reason']})" if s.get("reason") else ""), "",
          f"Tracking {res['tracking_s']:.1f} s, {res['steps']} steps; against the "
          f"{res['metrics_source']}: mean {_f(m.get('mean_xy_mm'))} mm, p95 "
-         f"{_f(m.get('p95_xy_mm'))} mm, RMSE xyz {_f(m.get('rmse_xyz_mm'))} mm.", "",
+         f"{_f(m.get('p95_xy_mm'))} mm, RMSE xyz {_f(m.get('rmse_xyz_mm'))} mm.",
+         *moved_line(s), "",
          f"## {len(res['windows'])} equal windows (in-plane |e|, mm)", "",
          "| window | time (s) | steps | mean | p95 |", "|---|---|---|---|---|"]
     for w in res["windows"]:

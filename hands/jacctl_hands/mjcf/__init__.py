@@ -20,6 +20,7 @@ from jacctl import JacctlError, Plugin, hookimpl, param
 from ..grasping.command import grasp_command
 from ..grasping.described import DescribedHand, DescribedHandConfig
 from ..grasping.description import HandDescription
+from ..mujoco import MujocoHand
 
 
 def _description(config) -> HandDescription:
@@ -54,6 +55,14 @@ class MjcfHand(DescribedHand):
 @hookimpl
 def jacctl_plugins():
     return [Plugin("hand", "mjcf", MjcfHand)]
+
+
+@hookimpl
+def jacctl_step(step, parts):
+    """Every MuJoCo hand (of any package) sees the logged steps: its ``motion_share``."""
+    hand = parts.get("hand")
+    if isinstance(hand, MujocoHand):
+        hand.observe(step)
 
 
 @hookimpl

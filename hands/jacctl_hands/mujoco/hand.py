@@ -24,6 +24,7 @@ from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl.metrics import recovery
 
 from ..axes import axes_of, deprecated_task
+from .inhand import InHandMeter, MotionShare, joint_group, palm_body
 
 
 @dataclass(frozen=True)
@@ -140,7 +141,18 @@ class MujocoHand(SimulatedHand):
             q_grip=q_grip, grip_poses=np.clip(grasp.grip_poses, lower, upper),
             task_axes=self.axes,
         )
+        self.in_hand = self.motion = None  # made from the final info (see _meters)
         return self.info
+
+    def _meters(self) -> None:
+        """The in-hand and joint-group meters (:mod:`.inhand`), from ``self.info`` as the
+        hand's ``open`` left it (a described hand renames the joints)."""
+        if self.in_hand is None:
+            joints = self.info.joints
+            wrist = {int(a) for a, j in zip(self.ids, joints) if joint_group(j) == "wrist"}
+            self.palm = palm_body(self.model, self.ids, wrist)
+            self.in_hand = InHandMeter(self.palm, self.tip_id)
+            self.motion = MotionShare(joints)
 
     @property
     def time(self) -> float:
@@ -164,7 +176,11 @@ class MujocoHand(SimulatedHand):
         self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
     def on_phase(self, phase: str) -> None:
-        """At the start of tracking, bring the paper (if any) up against the tip."""
+        """At the start of tracking, bring the paper (if any) up against the tip, and start
+        measuring what moves the tip (:mod:`.inhand`)."""
+        if phase == "track":
+            self._meters()
+            self.in_hand.start(self.data)
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
@@ -199,11 +215,26 @@ class MujocoHand(SimulatedHand):
 
     def command(self, q) -> None:
         self.data.ctrl[self.ids] = q
+        if self.in_hand is not None:  # from the start of tracking
+            self.in_hand.add(self.data)
+
+    def observe(self, step) -> None:
+        """Told every logged step (the ``jacctl_step`` hook of :mod:`jacctl_hands.mjcf`):
+        the commanded increments and the estimated J of tracking make ``motion_share``."""
+        self._meters()
+        self.motion.add(step.phase, step.J, step.q_cmd)
 
     def summary(self, t, x_ref, x) -> dict:
-        """With a push configured: its peak error, time back under 1 mm, and whether it did."""
+        """``in_hand_share`` and ``motion_share`` (:mod:`.inhand`); with a push configured,
+        its peak error, time back under 1 mm, and whether it did."""
+        out = {}
+        if self.in_hand is not None:
+            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, self.palm) or "world"
+            out = {**self.in_hand.summary(name), **self.motion.summary()}
         push_at = self.config.push_at
-        return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
+        if push_at >= 0:
+            out["disturbance"] = recovery(t, x_ref, x, push_at)
+        return out
 
     def true_tip(self):
         return self.data.site_xpos[self.tip_id].copy()
