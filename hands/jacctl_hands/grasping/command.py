@@ -31,10 +31,12 @@ from jacctl import JacctlError
               help="hand config, e.g. --set hand.description=myhand.toml")
 @click.option("--squeeze", type=float, multiple=True, help="squeeze forces to try (N)")
 @click.option("--tilt", type=float, help="pen tilt from vertical in the writing pose (deg)")
+@click.option("--fingers-only", is_flag=True,
+              help="a grasp for the fingers alone, the wrist held (= --set hand.fingers_only=true)")
 @click.option("--render", "render", type=click.Path(dir_okay=False), metavar="FILE.png",
               help="picture the grasp from two sides: the one made (with --out), else the "
                    "hand's grasp file at the start pose of a run")
-def grasp_command(hand, out, sets, squeeze, tilt, render):
+def grasp_command(hand, out, sets, squeeze, tilt, fingers_only, render):
     """Find, validate and write a pen grasp for a MuJoCo hand (model-based, offline)."""
     from jacctl import PluginManager
     from jacctl.config import build, parse_set
@@ -51,7 +53,10 @@ def grasp_command(hand, out, sets, squeeze, tilt, render):
     if not issubclass(plugin.factory, MujocoHand):
         raise JacctlError(f"hand {hand!r} is not a MuJoCo hand; jacctl grasp works for "
                           "MuJoCo hands (wuji, orca-sim, mjcf, shadow, a DescribedHand)")
-    cfg = build(plugin.factory.Config, parse_set(sets).get("hand", {}), "hand")
+    values = parse_set(sets).get("hand", {})
+    if fingers_only:
+        values["fingers_only"] = True
+    cfg = build(plugin.factory.Config, values, "hand")
     passed = True
     if out:
         search = {"squeeze": tuple(squeeze)} if squeeze else {}

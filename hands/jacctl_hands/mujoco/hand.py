@@ -23,7 +23,7 @@ import numpy as np
 from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl.metrics import recovery
 
-from ..axes import axes_of, deprecated_task
+from ..axes import axes_of, deprecated_task, log
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
 
 
@@ -41,6 +41,9 @@ class MujocoHandConfig:
                            "[-1, inf)")
     push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
     push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
+    fingers_only: bool = param(False, "leave the wrist out of the controlled joints and hold "
+                               "it at its grip command (pure in-hand writing; a hand "
+                               "without a wrist: no change)")
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,19 @@ class Grasp:
             raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
 
 
+def check_joint_set(path, have, want, label: str) -> None:
+    """Refuse a grasp file made for another joint set, naming the lists that differ."""
+    if list(have) == list(want):
+        return
+    extra = [n for n in have if n not in want]
+    missing = [n for n in want if n not in have]
+    raise JacctlError(
+        f"grasp file {path} controls {list(have)}, {label} controls {list(want)}"
+        + (f" (only in the file: {extra}" if extra else " (")
+        + (f"{'; ' if extra else ''}only in the hand: {missing}" if missing else "")
+        + (")" if extra or missing else "same joints, another order)"))
+
+
 class MujocoHand(SimulatedHand):
     """Shared MuJoCo plumbing: keyframe start, ctrl commands, tip and grasp checks."""
 
@@ -82,6 +98,10 @@ class MujocoHand(SimulatedHand):
 
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
+
+    def wrist(self) -> list[str]:
+        """The wrist's actuator names (``hand.fingers_only`` holds them); default none."""
+        return []
 
     @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:
@@ -102,6 +122,9 @@ class MujocoHand(SimulatedHand):
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
+        if self.config.fingers_only and not self.wrist():
+            log.warning("jacctl: hand %s has no wrist joints: hand.fingers_only changes "
+                        "nothing", type(self).__name__)
         model, grasp = self._build()
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
         key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "grasp")

@@ -22,9 +22,12 @@ import numpy as np
 from jacctl import Plugin, hookimpl, param
 
 from ..axes import axes_of
+from ..grasping.fingers import finger_names
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.hand import check_joint_set
+from .scene import CONTROLLED, WRIST, asset_dir
 from .scene import DATA_JSON as DATA
-from .scene import asset_dir
+from .scene import FINGERS_JSON as DATA_FINGERS
 
 
 def add_paper(spec, tip, config) -> None:
@@ -89,7 +92,11 @@ class ShadowHand(MujocoHand):
         from .grasp import make_grasp
 
         squeeze = search.get("squeeze") or (None,)
-        return make_grasp(squeeze[0], axes_of(config, note=False), log=log)
+        return make_grasp(squeeze[0], axes_of(config, note=False), log=log,
+                          fingers_only=config.fingers_only)
+
+    def wrist(self) -> list[str]:
+        return list(WRIST)
 
     def paper_press(self) -> float:
         return self.config.paper_press
@@ -98,8 +105,13 @@ class ShadowHand(MujocoHand):
         from ..markers import add_markers
         from .scene import build_spec, pen_ends
 
-        path = self.config.grasp or DATA
+        fingers = self.config.fingers_only
+        path = self.config.grasp or (DATA_FINGERS if fingers else DATA)
         grasp = Grasp.load(path)
+        check_joint_set(path, grasp.controlled,
+                        finger_names(CONTROLLED, WRIST) if fingers else CONTROLLED,
+                        "hand shadow " + ("(fingers only, hand.fingers_only=true)" if fingers
+                                          else "(wrist assisted, hand.fingers_only=false)"))
         spec = build_spec(data_json=str(path))
         if self.config.markers:
             # the desk webcam sees the work area from the front, above the desk

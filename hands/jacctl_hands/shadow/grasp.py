@@ -34,7 +34,10 @@ from ..grasping.validate import validate
 from ..mujoco.scene import pen_free_qpos
 from ..rotations import mul_quat, quat_from_mat, rotation_onto
 from .ik import COUPLE, FINGERS, actuator_map, body_point_jac, ik_grip, joint, mount_from_grip
-from .scene import CONTROLLED, DEFAULT_SCENE, build_spec, controlled_ids
+from .scene import CONTROLLED, DEFAULT_SCENE, WRIST, build_spec, controlled_ids
+
+#: squeeze forces the fingers-only search tries (N, before the servos are stiffened)
+FINGERS_SQUEEZE = (3.0, 2.0, 4.0)
 
 HOLD_OTHER = {"robot0:A_RFJ3": 0.0, "robot0:A_RFJ2": 0.0, "robot0:A_RFJ1": 0.0,
               "robot0:A_LFJ4": 0.0, "robot0:A_LFJ3": 0.0, "robot0:A_LFJ2": 0.0,
@@ -164,11 +167,41 @@ def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0):
     )
 
 
-def make_grasp(squeeze=None, axes="xyz", log=print) -> dict:
-    """:func:`make`, validated like every hand's grasp (``jacctl grasp --hand shadow``)."""
+def make_grasp(squeeze=None, axes="xyz", log=print, fingers_only=False) -> dict:
+    """:func:`make`, validated like every hand's grasp (``jacctl grasp --hand shadow``);
+    with ``fingers_only`` the grasp of the finger joints, the wrist held
+    (:func:`make_fingers_only`)."""
+    if fingers_only:
+        return make_fingers_only(squeeze, axes, log)
     log("shadow: its own tripod fit and remount, the shared settle, poses and validation")
     dj = make(*([squeeze] if squeeze else []))
     # the sweep leaves the tip ~4 mm from where it started (the pen settles in the grip;
     # 3.9 mm with the shipped grasp), which the runs absorb: 20/20 seeds complete
     dj["validation"] = validate(ShadowScene(dj["scene"], axes), dj, sweep_end_mm=5.0)
+    return dj
+
+
+def make_fingers_only(squeeze=None, axes="xyz", log=print) -> dict:
+    """The fingers-only grasp (wrist held at its grip command): candidates of :func:`make`
+    restricted to the finger joints (:func:`jacctl_hands.grasping.fingers.fingers_only`),
+    the one with the largest circle the fingers reach and then the best-conditioned J
+    kept, validated with the finger set."""
+    from ..grasping.fingers import fingers_only as restrict
+
+    log("shadow, fingers only (wrist held): tripod fit and remount, the finger columns, "
+        "reach, poses and validation")
+    best = None
+    for sq in ([squeeze] if squeeze else FINGERS_SQUEEZE):
+        dj = make(sq)
+        S = ShadowScene(dj["scene"], axes)
+        dj, Sf = restrict(S, dj, WRIST)
+        f = dj["fingers_only"]
+        log(f"  squeeze {sq} N: reach box {f['reach_box_mm'][0]} x {f['reach_box_mm'][1]} mm, "
+            f"circle radius {f['circle_radius_mm']} mm, J singular values "
+            f"{f['singular_values_mm_per_rad']} mm/rad")
+        score = (f["circle_radius_mm"], f["condition"])
+        if best is None or score > best[0]:
+            best = (score, dj, Sf)
+    _, dj, Sf = best
+    dj["validation"] = validate(Sf, dj, sweep_end_mm=5.0)
     return dj

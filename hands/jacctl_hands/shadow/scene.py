@@ -49,7 +49,9 @@ CONTROLLED = [
 ]
 FINGER_PREFIXES = ("robot0:A_FF", "robot0:A_MF", "robot0:A_RF", "robot0:A_LF",
                    "robot0:A_TH")
+WRIST = ["robot0:A_WRJ1", "robot0:A_WRJ0"]
 DATA_JSON = Path(__file__).with_name("grasp.json")
+FINGERS_JSON = Path(__file__).with_name("grasp_fingers.json")  # hand.fingers_only
 INSTALL_HINT = "pip install 'jacctl[shadow]'"
 
 # Defaults; the grasp script stores the values it used in shadow.json ("scene").
