@@ -47,6 +47,12 @@ class CircleTask(Task):
     def duration(self) -> float:
         return self.config.duration
 
+    def summary(self, t, x_ref, x) -> dict:
+        """The size written (``summary.json`` ``circle``)."""
+        r = self.config.radius
+        return {"circle": {"radius_mm": round(1e3 * r, 4), "diameter_mm": round(2e3 * r, 4),
+                           "speed_mm_s": round(1e3 * self.config.speed, 4)}}
+
 
 @hookimpl
 def jacctl_plugins():

@@ -19,8 +19,11 @@ import numpy as np
 from jacctl import JacctlError, param
 
 from ..axes import axes_of
+from ..axes import log as note
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.hand import check_joint_set
 from .description import HandDescription
+from .fingers import finger_names
 from .scene import Scene
 
 #: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
@@ -53,6 +56,16 @@ class DescribedHand(MujocoHand):
     def description(self) -> HandDescription:
         return type(self).description_for(self.config)
 
+    def wrist(self) -> list[str]:
+        return list(self.description().wrist)
+
+    def controlled(self, desc: HandDescription) -> list[str]:
+        """The controlled actuators: the description's, without the wrist when
+        ``hand.fingers_only`` is set."""
+        if self.config.fingers_only and desc.wrist:
+            return finger_names(desc.controlled, desc.wrist)
+        return list(desc.controlled)
+
     @classmethod
     def description_for(cls, config) -> HandDescription:
         raise NotImplementedError
@@ -73,7 +86,21 @@ class DescribedHand(MujocoHand):
         desc = cls.description_for(config)
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
             f"{len(desc.controlled)} joints")
-        return make_grasp(desc, log=log, **search)
+        if config.fingers_only and not desc.wrist:
+            note.warning("jacctl: hand %s controls no wrist joints: --fingers-only changes "
+                         "nothing", desc.name)
+        dj = make_grasp(desc, log=log, **search)
+        if not (config.fingers_only and desc.wrist):
+            return dj
+        from .fingers import fingers_only
+        from .validate import validate
+
+        dj, Sf = fingers_only(Scene(desc, dj["scene"]), dj, desc.wrist)
+        f = dj["fingers_only"]
+        log(f"  fingers only: reach box {f['reach_box_mm'][0]} x {f['reach_box_mm'][1]} mm, "
+            f"J singular values {f['singular_values_mm_per_rad']} mm/rad")
+        dj["validation"] = validate(Sf, dj)
+        return dj
 
     def _grasp_file(self, desc: HandDescription) -> Path:
         path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
@@ -88,9 +115,11 @@ class DescribedHand(MujocoHand):
         desc = self.description()
         path = self._grasp_file(desc)
         grasp = Grasp.load(path)
-        if list(grasp.controlled) != list(desc.controlled):
-            raise JacctlError(f"grasp file {path} controls {list(grasp.controlled)}, "
-                              f"hand {desc.name!r} controls {list(desc.controlled)}")
+        fingers = self.config.fingers_only and desc.wrist
+        check_joint_set(path, grasp.controlled, self.controlled(desc),
+                        f"hand {desc.name!r}" + (" (fingers only)" if fingers else ""),
+                        f"; make one with: jacctl grasp --hand {self.plugin_name} "
+                        f"--fingers-only ... --out FILE" if fingers else "")
         S = Scene(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
         if S.m.nq != grasp.qpos.size or S.m.nu != grasp.ctrl.size:
             raise JacctlError(f"grasp file {path} does not fit the model of hand {desc.name!r}")
@@ -100,7 +129,9 @@ class DescribedHand(MujocoHand):
         info = super().open(rng)
         desc = self.description()
         if desc.joints:
-            info = dataclasses.replace(info, joints=tuple(desc.joints))
+            keep = set(self.grasp.controlled)
+            info = dataclasses.replace(info, joints=tuple(
+                j for c, j in zip(desc.controlled, desc.joints) if c in keep))
         box = self.config.grip_box
         box = desc.grip_box if box < 0 else box
         if box:

@@ -64,6 +64,8 @@ class HandDescription:
     gains: what ``recommended()`` returns (``{"controller.damped-pinv": {...}}``).
     grip_box: largest distance of any command from the grip (rad) the online loop allows
         (:attr:`jacctl.HandInfo.grip_box`); 0 = none.
+    wrist: the wrist's actuators among ``controlled``; ``hand.fingers_only`` leaves them out
+        and holds them at their grip command (docs/hands.md, fingers only).
     """
 
     name: str
@@ -85,6 +87,7 @@ class HandDescription:
     search: dict = field(default_factory=dict)
     gains: dict = field(default_factory=dict)
     grip_box: float = 0.0
+    wrist: list = field(default_factory=list)
     base: str = ""             # folder relative paths are resolved against
 
     @classmethod
@@ -120,6 +123,9 @@ class HandDescription:
             raise JacctlError(f"hand description: missing keys {missing}")
         if d.get("axes") not in ("xy", "xyz", None):
             raise JacctlError(f"hand description: axes = {d['axes']!r}; use 'xy' or 'xyz'")
+        odd = [w for w in d.get("wrist", []) if w not in d["controlled"]]
+        if odd:
+            raise JacctlError(f"hand description: wrist {odd} not among controlled")
         if base and not d.get("base"):
             d["base"] = base
         return cls(**d)

@@ -73,7 +73,7 @@ class Grasp:
             raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
 
 
-def check_joint_set(path, have, want, label: str) -> None:
+def check_joint_set(path, have, want, label: str, hint: str = "") -> None:
     """Refuse a grasp file made for another joint set, naming the lists that differ."""
     if list(have) == list(want):
         return
@@ -83,7 +83,7 @@ def check_joint_set(path, have, want, label: str) -> None:
         f"grasp file {path} controls {list(have)}, {label} controls {list(want)}"
         + (f" (only in the file: {extra}" if extra else " (")
         + (f"{'; ' if extra else ''}only in the hand: {missing}" if missing else "")
-        + (")" if extra or missing else "same joints, another order)"))
+        + (")" if extra or missing else "same joints, another order)") + hint)
 
 
 class MujocoHand(SimulatedHand):
@@ -123,7 +123,7 @@ class MujocoHand(SimulatedHand):
 
     def open(self, rng: np.random.Generator) -> HandInfo:
         if self.config.fingers_only and not self.wrist():
-            log.warning("jacctl: hand %s has no wrist joints: hand.fingers_only changes "
+            log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
         model, grasp = self._build()
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
