@@ -46,17 +46,19 @@ def test_the_example_package_installs_with_pip_and_runs(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("hand,folder", [("wuji", "wuji"), ("shadow", "shadow")])
-def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder):
+@pytest.mark.parametrize("hand,folder,file,args", [
+    ("wuji", "wuji", "grasp.json", []), ("shadow", "shadow", "grasp_fingers.json", []),
+    ("shadow", "shadow", "grasp.json", ["--set", "hand.fingers_only=false"])])
+def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder, file, args):
     """The generators are deterministic: the same file as shipped, apart from the wall time
-    and the validation report (the shipped Shadow file has none)."""
+    and the validation report (the shipped wrist-assisted Shadow file has none)."""
     pytest.importorskip("gymnasium_robotics")
     out = tmp_path / "g.json"
-    r = _jacctl("grasp", "--hand", hand, "--out", str(out), env=dict(
+    r = _jacctl("grasp", "--hand", hand, "--out", str(out), *args, env=dict(
         os.environ, HOME=str(tmp_path)))
     assert r.returncode == 0, r.stderr
     made = json.loads(out.read_text())
-    shipped = json.loads((HANDS / folder / "grasp.json").read_text())
+    shipped = json.loads((HANDS / folder / file).read_text())
     for k in ("search_wall_s", "validation"):
         made.pop(k, None), shipped.pop(k, None)
     assert made == shipped

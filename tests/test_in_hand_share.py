@@ -95,7 +95,7 @@ def test_a_hand_without_a_wrist_writes_in_the_hand(tmp_path):
 
 def test_the_wrist_assisted_shadow_hand_moves_the_pen_with_its_wrist(tmp_path):
     res = jacctl.run(hand="shadow", seed=0, duration=6, out=tmp_path / "r",
-                     set={"hand": {"markers": False}}, figures=False)
+                     set={"hand": {"markers": False, "fingers_only": False}}, figures=False)
     s = res.summary
     assert s["in_hand"]["palm_body"] == "robot0:palm"
     assert s["in_hand_share"] < 0.5

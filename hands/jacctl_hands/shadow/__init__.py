@@ -7,9 +7,12 @@ the excitation live in ``shadow/grasp.json``, made and checked offline by
 ``jacctl grasp --hand shadow`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
 model; the online loop never does).
 
-Controlled (N = 13): wrist WRJ1, WRJ0; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2,
-MFJ1; thumb THJ4..THJ0. J0 of each finger follows J1 through the model's coupling
-tendons, so only J1 is commanded. Ring and little fingers hold their grasp pose.
+Controlled (N = 11, the default, fingers only): index FFJ3, FFJ2, FFJ1; middle MFJ3,
+MFJ2, MFJ1; thumb THJ4..THJ0, the wrist held at its grip command (``grasp_fingers.json``).
+With ``hand.fingers_only=false`` (wrist assisted, N = 13, ``grasp.json``) the wrist WRJ1,
+WRJ0 is controlled too and moves most of the pen's path. J0 of each finger follows J1
+through the model's coupling tendons, so only J1 is commanded. Ring and little fingers
+hold their grasp pose.
 """
 
 from __future__ import annotations
@@ -47,7 +50,8 @@ def add_paper(spec, tip, config) -> None:
 
 
 class ShadowHand(MujocoHand):
-    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), 13 joints, pen tripod grip."""
+    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: 11 finger
+    joints (default) or 13 with the wrist."""
 
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
@@ -59,6 +63,9 @@ class ShadowHand(MujocoHand):
         paper_stiffness: float = param(30.0, "sheet compliance as a spring (N/m)",
                                        "(0, 1e5]")
         paper_friction: float = param(0.1, "tip-paper sliding friction", "[0, 2]")
+        fingers_only: bool = param(True, "write with the fingers alone, the wrist held at its "
+                                   "grip command (grasp_fingers.json); false: wrist assisted "
+                                   "(grasp.json, the wrist moves the pen)")
 
     def __init__(self, config: Config = Config()):
         super().__init__(config)
