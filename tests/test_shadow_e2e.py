@@ -70,8 +70,10 @@ def test_xy_task_controls_only_the_plane(tmp_path):
 
 
 def test_a_push_on_the_pen_is_reported_and_recovered_from(tmp_path):
+    # wrist assisted: fingers only, the 1 N push diverged (seed 0; docs/hands.md)
     res = jacctl.run(seed=0, duration=40, out=tmp_path / "p",
-                     set={"hand": {"push_at": 30.0, "push_s": 0.1, "push_force": "(1, 0, 0)"}})
+                     set={"hand": {"push_at": 30.0, "push_s": 0.1, "push_force": "(1, 0, 0)",
+                                   "fingers_only": False}})
     d = res.summary["disturbance"]
     assert res.summary["status"] == "completed", res.summary["reason"]
     assert d["t_event_s"] == 30.0 and 30.0 <= d["peak_at_s"] < 32.0
@@ -80,7 +82,9 @@ def test_a_push_on_the_pen_is_reported_and_recovered_from(tmp_path):
 
 
 def test_frozen_jacobian_stops_learning(tmp_path):
-    res = jacctl.run(seed=0, duration=10, out=tmp_path / "f", set={"run": {"freeze_after": 0}})
+    # wrist assisted: fingers only, J frozen after the 1.5 mm poses diverges, as in the paper
+    res = jacctl.run(seed=0, duration=10, out=tmp_path / "f", set={"run": {"freeze_after": 0},
+                                                                   "hand": {"fingers_only": False}})
     steps = load_steps(tmp_path / "f")
     track = steps["phase"] == 2
     assert steps["updated"][steps["phase"] == 1].any()
@@ -91,10 +95,11 @@ def test_frozen_jacobian_stops_learning(tmp_path):
 
 
 def test_writing_on_paper_leaves_ink_and_keeps_the_accuracy(tmp_path):
-    common = {"hand": {"axes": "xy"}}
+    # wrist assisted: fingers only on paper completes at ~4x its error in the air (hands.md)
+    common = {"hand": {"axes": "xy", "fingers_only": False}}
     air = jacctl.run(seed=0, duration=45, out=tmp_path / "air", set=common)
     paper = jacctl.run(seed=0, duration=45, out=tmp_path / "paper",
-                       set={"hand": {"axes": "xy", "surface": "paper"}})
+                       set={"hand": {**common["hand"], "surface": "paper"}})
     assert paper.summary["status"] == "completed", paper.summary["reason"]
     assert not (tmp_path / "air" / "ink.csv").exists()
     ink = np.loadtxt(tmp_path / "paper" / "ink.csv", delimiter=",", skiprows=1, ndmin=2)

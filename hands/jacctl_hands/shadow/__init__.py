@@ -85,7 +85,10 @@ class ShadowHand(MujocoHand):
         # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
         # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
         # 5 mm and lifted the pen off the paper.
-        p_init, p_floor = (0.03, 0.03) if axes_of(config, note=False) == "xyz" else (0.1, 0.01)
+        # fingers only (the default): constant 0.03 for xy too; the shrinking p lost the pen
+        # ~10 s into an xy circle (seed 4), constant 0.03 completed it at 0.027 mm.
+        constant = axes_of(config, note=False) == "xyz" or config.fingers_only
+        p_init, p_floor = (0.03, 0.03) if constant else (0.1, 0.01)
         return {
             "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": p_floor,
                               "forgetting": 0.999},
