@@ -85,3 +85,35 @@ def test_the_default_shadow_writes_the_circle_in_the_hand(tmp_path):
     assert s["in_hand_share"] >= 0.95
     assert s["metrics"]["mean_xy_mm"] <= 0.3 and s["metrics"]["rmse_xyz_mm"] <= 0.5
     assert "wrist" not in s["motion_share"]
+
+
+def _orca_with_wrist(fingers_only):
+    """orca-sim described with its wrist among the controlled joints (``wrist`` key)."""
+    pytest.importorskip("orca_sim")
+    from dataclasses import dataclass
+
+    from jacctl_hands.api import PackagedHand
+    from jacctl_hands.orca_sim import DESCRIPTION as ORCA
+    from jacctl_hands.orca_sim import OrcaSimHand
+
+    class OrcaWithWrist(PackagedHand):
+        plugin_name = "orca-wrist"
+        DESCRIPTION = dict(ORCA, controlled=ORCA["controlled"] + ["right_wrist_actuator"],
+                           joints=ORCA["joints"] + ["wrist"], wrist=["right_wrist_actuator"])
+
+        @dataclass(frozen=True)
+        class Config(OrcaSimHand.Config):
+            pass
+
+    return OrcaWithWrist(OrcaWithWrist.Config(fingers_only=fingers_only))
+
+
+def test_a_described_hand_with_a_wrist_leaves_it_out_when_fingers_only():
+    from jacctl_hands.orca_sim import DESCRIPTION
+
+    hand = _orca_with_wrist(True)
+    assert hand.wrist() == ["right_wrist_actuator"]
+    info = hand.open(np.random.default_rng(0))  # orca-sim's grasp: the 10 finger joints
+    assert list(info.joints) == DESCRIPTION["joints"]
+    with pytest.raises(jacctl.JacctlError, match=r"only in the hand: \['right_wrist_actuator'\]"):
+        _orca_with_wrist(False).open(np.random.default_rng(0))
