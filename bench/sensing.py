@@ -17,6 +17,7 @@ import tempfile
 import numpy as np
 
 import jacctl
+from jacctl import parse_set
 from seeds import seed_list
 
 #: name -> (description, sensor settings). Rates in Hz, latency and jitter in s, noise in m.
@@ -39,14 +40,18 @@ def main() -> None:
     ap.add_argument("--seeds", default="0-4")
     ap.add_argument("--task", default="circle")
     ap.add_argument("--out", default=None, help="append one JSON line per run here")
+    ap.add_argument("--set", dest="sets", action="append", default=[],
+                    help="kind.field=value for every run (e.g. hand.fingers_only=false)")
     a = ap.parse_args()
     results: dict[tuple[str, str], list[dict]] = {}
     for hand in a.hands.split(","):
         for cond in a.conditions.split(","):
             for seed in seed_list(a.seeds):
                 with tempfile.TemporaryDirectory() as d:
+                    sets = parse_set(a.sets)
+                    sets.setdefault("sensor", {}).update(CONDITIONS[cond][1])
                     r = jacctl.run(hand=hand, task=a.task, seed=seed, figures=False,
-                                   set={"sensor": CONDITIONS[cond][1]}, out=f"{d}/run")
+                                   set=sets, out=f"{d}/run")
                 s = r.summary
                 rec = {"hand": hand, "condition": cond, "seed": seed, "status": s["status"],
                        "reason": s["reason"], "metrics": s["metrics"],

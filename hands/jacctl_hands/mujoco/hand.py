@@ -23,7 +23,8 @@ import numpy as np
 from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl import recovery
 
-from ..axes import axes_of, deprecated_task
+from ..axes import axes_of, deprecated_task, log
+from .inhand import InHandMeter, MotionShare, joint_group, palm_body
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,9 @@ class MujocoHandConfig:
                            "[-1, inf)")
     push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
     push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
+    fingers_only: bool = param(False, "leave the wrist out of the controlled joints and hold "
+                               "it at its grip command (pure in-hand writing; a hand "
+                               "without a wrist: no change)")
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,19 @@ class Grasp:
             raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
 
 
+def check_joint_set(path, have, want, label: str, hint: str = "") -> None:
+    """Refuse a grasp file made for another joint set, naming the lists that differ."""
+    if list(have) == list(want):
+        return
+    extra = [n for n in have if n not in want]
+    missing = [n for n in want if n not in have]
+    raise JacctlError(
+        f"grasp file {path} controls {list(have)}, {label} controls {list(want)}"
+        + (f" (only in the file: {extra}" if extra else " (")
+        + (f"{'; ' if extra else ''}only in the hand: {missing}" if missing else "")
+        + (")" if extra or missing else "same joints, another order)") + hint)
+
+
 class MujocoHand(SimulatedHand):
     """Shared MuJoCo plumbing: keyframe start, ctrl commands, tip and grasp checks."""
 
@@ -81,6 +98,10 @@ class MujocoHand(SimulatedHand):
 
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
+
+    def wrist(self) -> list[str]:
+        """The wrist's actuator names (``hand.fingers_only`` holds them); default none."""
+        return []
 
     @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:
@@ -101,6 +122,9 @@ class MujocoHand(SimulatedHand):
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
+        if self.config.fingers_only and not self.wrist():
+            log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
+                        "nothing", type(self).__name__)
         model, grasp = self._build()
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
         key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "grasp")
@@ -140,7 +164,18 @@ class MujocoHand(SimulatedHand):
             q_grip=q_grip, grip_poses=np.clip(grasp.grip_poses, lower, upper),
             task_axes=self.axes,
         )
+        self.in_hand = self.motion = None  # made from the final info (see _meters)
         return self.info
+
+    def _meters(self) -> None:
+        """The in-hand and joint-group meters (:mod:`.inhand`), from ``self.info`` as the
+        hand's ``open`` left it (a described hand renames the joints)."""
+        if self.in_hand is None:
+            joints = self.info.joints
+            wrist = {int(a) for a, j in zip(self.ids, joints) if joint_group(j) == "wrist"}
+            self.palm = palm_body(self.model, self.ids, wrist)
+            self.in_hand = InHandMeter(self.palm, self.tip_id)
+            self.motion = MotionShare(joints)
 
     @property
     def time(self) -> float:
@@ -164,7 +199,11 @@ class MujocoHand(SimulatedHand):
         self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
     def on_phase(self, phase: str) -> None:
-        """At the start of tracking, bring the paper (if any) up against the tip."""
+        """At the start of tracking, bring the paper (if any) up against the tip, and start
+        measuring what moves the tip (:mod:`.inhand`)."""
+        if phase == "track":
+            self._meters()
+            self.in_hand.start(self.data)
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
@@ -199,11 +238,26 @@ class MujocoHand(SimulatedHand):
 
     def command(self, q) -> None:
         self.data.ctrl[self.ids] = q
+        if self.in_hand is not None:  # from the start of tracking
+            self.in_hand.add(self.data)
+
+    def observe(self, step) -> None:
+        """Told every logged step (the ``jacctl_step`` hook of :mod:`jacctl_hands.mjcf`):
+        the commanded increments and the estimated J of tracking make ``motion_share``."""
+        self._meters()
+        self.motion.add(step.phase, step.J, step.q_cmd)
 
     def summary(self, t, x_ref, x) -> dict:
-        """With a push configured: its peak error, time back under 1 mm, and whether it did."""
+        """``in_hand_share`` and ``motion_share`` (:mod:`.inhand`); with a push configured,
+        its peak error, time back under 1 mm, and whether it did."""
+        out = {}
+        if self.in_hand is not None:
+            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, self.palm) or "world"
+            out = {**self.in_hand.summary(name), **self.motion.summary()}
         push_at = self.config.push_at
-        return {"disturbance": recovery(t, x_ref, x, push_at)} if push_at >= 0 else {}
+        if push_at >= 0:
+            out["disturbance"] = recovery(t, x_ref, x, push_at)
+        return out
 
     def true_tip(self):
         return self.data.site_xpos[self.tip_id].copy()

@@ -7,9 +7,12 @@ the excitation live in ``shadow/grasp.json``, made and checked offline by
 ``jacctl grasp --hand shadow`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
 model; the online loop never does).
 
-Controlled (N = 13): wrist WRJ1, WRJ0; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2,
-MFJ1; thumb THJ4..THJ0. J0 of each finger follows J1 through the model's coupling
-tendons, so only J1 is commanded. Ring and little fingers hold their grasp pose.
+Controlled (N = 11, the default, fingers only): index FFJ3, FFJ2, FFJ1; middle MFJ3,
+MFJ2, MFJ1; thumb THJ4..THJ0, the wrist held at its grip command (``grasp_fingers.json``).
+With ``hand.fingers_only=false`` (wrist assisted, N = 13, ``grasp.json``) the wrist WRJ1,
+WRJ0 is controlled too and moves most of the pen's path. J0 of each finger follows J1
+through the model's coupling tendons, so only J1 is commanded. Ring and little fingers
+hold their grasp pose.
 """
 
 from __future__ import annotations
@@ -22,9 +25,12 @@ import numpy as np
 from jacctl import Plugin, hookimpl, param
 
 from ..axes import axes_of
+from ..grasping.fingers import finger_names
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.hand import check_joint_set
+from .scene import CONTROLLED, WRIST, asset_dir
 from .scene import DATA_JSON as DATA
-from .scene import asset_dir
+from .scene import FINGERS_JSON as DATA_FINGERS
 
 
 def add_paper(spec, tip, config) -> None:
@@ -44,7 +50,8 @@ def add_paper(spec, tip, config) -> None:
 
 
 class ShadowHand(MujocoHand):
-    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), 13 joints, pen tripod grip."""
+    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: 11 finger
+    joints (default) or 13 with the wrist."""
 
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
@@ -56,6 +63,9 @@ class ShadowHand(MujocoHand):
         paper_stiffness: float = param(30.0, "sheet compliance as a spring (N/m)",
                                        "(0, 1e5]")
         paper_friction: float = param(0.1, "tip-paper sliding friction", "[0, 2]")
+        fingers_only: bool = param(True, "write with the fingers alone, the wrist held at its "
+                                   "grip command (grasp_fingers.json); false: wrist assisted "
+                                   "(grasp.json, the wrist moves the pen)")
 
     def __init__(self, config: Config = Config()):
         super().__init__(config)
@@ -75,7 +85,10 @@ class ShadowHand(MujocoHand):
         # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
         # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
         # 5 mm and lifted the pen off the paper.
-        p_init, p_floor = (0.03, 0.03) if axes_of(config, note=False) == "xyz" else (0.1, 0.01)
+        # fingers only (the default): constant 0.03 for xy too; the shrinking p lost the pen
+        # ~10 s into an xy circle (seed 4), constant 0.03 completed it at 0.027 mm.
+        constant = axes_of(config, note=False) == "xyz" or config.fingers_only
+        p_init, p_floor = (0.03, 0.03) if constant else (0.1, 0.01)
         return {
             "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": p_floor,
                               "forgetting": 0.999},
@@ -89,7 +102,11 @@ class ShadowHand(MujocoHand):
         from .grasp import make_grasp
 
         squeeze = search.get("squeeze") or (None,)
-        return make_grasp(squeeze[0], axes_of(config, note=False), log=log)
+        return make_grasp(squeeze[0], axes_of(config, note=False), log=log,
+                          fingers_only=config.fingers_only)
+
+    def wrist(self) -> list[str]:
+        return list(WRIST)
 
     def paper_press(self) -> float:
         return self.config.paper_press
@@ -98,8 +115,13 @@ class ShadowHand(MujocoHand):
         from ..markers import add_markers
         from .scene import build_spec, pen_ends
 
-        path = self.config.grasp or DATA
+        fingers = self.config.fingers_only
+        path = self.config.grasp or (DATA_FINGERS if fingers else DATA)
         grasp = Grasp.load(path)
+        check_joint_set(path, grasp.controlled,
+                        finger_names(CONTROLLED, WRIST) if fingers else CONTROLLED,
+                        "hand shadow " + ("(fingers only, hand.fingers_only=true)" if fingers
+                                          else "(wrist assisted, hand.fingers_only=false)"))
         spec = build_spec(data_json=str(path))
         if self.config.markers:
             # the desk webcam sees the work area from the front, above the desk
