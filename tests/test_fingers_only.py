@@ -25,13 +25,13 @@ def _hand(name, **cfg):
     return jacctl.PluginManager().build("hand", name, cfg)
 
 
-def test_wrist_assisted_shadow_is_an_option():
-    info = _hand("shadow", fingers_only=False, markers=False).open(np.random.default_rng(0))
+def test_wrist_assisted_shadow_is_the_default():
+    info = _hand("shadow", markers=False).open(np.random.default_rng(0))
     assert info.n == 13 and info.joints[:2] == ("WRJ1", "WRJ0")
 
 
-def test_shadow_writes_with_its_fingers_by_default():
-    hand = _hand("shadow", markers=False)
+def test_fingers_only_shadow_controls_the_fingers_and_holds_the_wrist():
+    hand = _hand("shadow", fingers_only=True, markers=False)
     info = hand.open(np.random.default_rng(0))
     assert info.n == 11 and not any(j.startswith("WR") for j in info.joints)
     grasp = json.loads((SHADOW / "grasp_fingers.json").read_text())
@@ -77,9 +77,9 @@ def test_the_fingers_only_grasp_holds_under_the_validation():
 
 
 @pytest.mark.slow
-def test_the_default_shadow_writes_the_circle_in_the_hand(tmp_path):
+def test_fingers_only_shadow_writes_the_circle_in_the_hand(tmp_path):
     res = jacctl.run(hand="shadow", seed=5, out=tmp_path / "r", figures=False,
-                     set={"hand": {"markers": False}})
+                     set={"hand": {"markers": False, "fingers_only": True}})
     s = res.summary
     assert s["status"] == "completed", s["reason"]
     assert s["in_hand_share"] >= 0.95

@@ -47,8 +47,8 @@ def test_the_example_package_installs_with_pip_and_runs(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("hand,folder,file,args", [
-    ("wuji", "wuji", "grasp.json", []), ("shadow", "shadow", "grasp_fingers.json", []),
-    ("shadow", "shadow", "grasp.json", ["--set", "hand.fingers_only=false"])])
+    ("wuji", "wuji", "grasp.json", []), ("shadow", "shadow", "grasp.json", []),
+    ("shadow", "shadow", "grasp_fingers.json", ["--fingers-only"])])
 def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder, file, args):
     """The generators are deterministic: the same file as shipped, apart from the wall time
     and the validation report (the shipped wrist-assisted Shadow file has none)."""

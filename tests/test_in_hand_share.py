@@ -100,3 +100,12 @@ def test_the_wrist_assisted_shadow_hand_moves_the_pen_with_its_wrist(tmp_path):
     assert s["in_hand"]["palm_body"] == "robot0:palm"
     assert s["in_hand_share"] < 0.5
     assert s["motion_share"]["wrist"] > 0.5
+
+
+def test_the_fingers_only_shadow_hand_holds_its_wrist_and_writes_in_the_hand(tmp_path):
+    res = jacctl.run(hand="shadow", seed=0, duration=4, out=tmp_path / "r", figures=False,
+                     set={"hand": {"markers": False, "fingers_only": True}})
+    s = res.summary
+    assert s["in_hand_share"] >= 0.95
+    assert s["in_hand"]["rigid_rms_mm"] < 0.1 < s["in_hand"]["in_hand_rms_mm"]
+    assert "wrist" not in s["motion_share"]

@@ -7,10 +7,10 @@ the excitation live in ``shadow/grasp.json``, made and checked offline by
 ``jacctl grasp --hand shadow`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
 model; the online loop never does).
 
-Controlled (N = 11, the default, fingers only): index FFJ3, FFJ2, FFJ1; middle MFJ3,
-MFJ2, MFJ1; thumb THJ4..THJ0, the wrist held at its grip command (``grasp_fingers.json``).
-With ``hand.fingers_only=false`` (wrist assisted, N = 13, ``grasp.json``) the wrist WRJ1,
-WRJ0 is controlled too and moves most of the pen's path. J0 of each finger follows J1
+Controlled (N = 13, wrist assisted, the default, ``grasp.json``): wrist WRJ1, WRJ0, which
+moves most of the pen's path; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2, MFJ1; thumb
+THJ4..THJ0. With ``hand.fingers_only=true`` (N = 11, ``grasp_fingers.json``) the wrist is
+held at its grip command and the fingers alone write. J0 of each finger follows J1
 through the model's coupling tendons, so only J1 is commanded. Ring and little fingers
 hold their grasp pose.
 """
@@ -50,8 +50,8 @@ def add_paper(spec, tip, config) -> None:
 
 
 class ShadowHand(MujocoHand):
-    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: 11 finger
-    joints (default) or 13 with the wrist."""
+    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: 13 joints
+    with the wrist (default) or the 11 finger joints (``hand.fingers_only``)."""
 
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
@@ -63,9 +63,6 @@ class ShadowHand(MujocoHand):
         paper_stiffness: float = param(30.0, "sheet compliance as a spring (N/m)",
                                        "(0, 1e5]")
         paper_friction: float = param(0.1, "tip-paper sliding friction", "[0, 2]")
-        fingers_only: bool = param(True, "write with the fingers alone, the wrist held at its "
-                                   "grip command (grasp_fingers.json); false: wrist assisted "
-                                   "(grasp.json, the wrist moves the pen)")
 
     def __init__(self, config: Config = Config()):
         super().__init__(config)
@@ -85,7 +82,7 @@ class ShadowHand(MujocoHand):
         # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
         # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
         # 5 mm and lifted the pen off the paper.
-        # fingers only (the default): constant 0.03 for xy too; the shrinking p lost the pen
+        # fingers only: constant 0.03 for xy too; the shrinking p lost the pen
         # ~10 s into an xy circle (seed 4), constant 0.03 completed it at 0.027 mm.
         constant = axes_of(config, note=False) == "xyz" or config.fingers_only
         p_init, p_floor = (0.03, 0.03) if constant else (0.1, 0.01)
