@@ -84,8 +84,11 @@ def test_motion_share_weights_each_group_by_the_tip_motion_it_commands():
                                    "thumb": 0.0025 / 0.0426}, abs=1e-4)
 
 
-def test_a_hand_without_a_wrist_writes_in_the_hand(tmp_path):
-    res = jacctl.run(hand="wuji", seed=0, duration=4, out=tmp_path / "r", figures=False)
+@pytest.mark.parametrize("hand", ["wuji", "orca-sim"])
+def test_a_hand_without_a_controlled_wrist_writes_in_the_hand(hand, tmp_path, monkeypatch):
+    pytest.importorskip({"wuji": "aiowuji", "orca-sim": "orca_sim"}[hand])
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))  # wuji-sdk writes under ~/.wuji
+    res = jacctl.run(hand=hand, seed=0, duration=4, out=tmp_path / "r", figures=False)
     s = res.summary
     assert s["in_hand_share"] >= 0.95
     assert s["in_hand"]["in_hand_rms_mm"] > 0.1
