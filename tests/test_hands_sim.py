@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 from jacctl_hands import api as G
@@ -167,3 +168,21 @@ def test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with(tmp_path):
     res = jacctl.run(hand="mjcf", seed=0, duration=20, out=tmp_path / "r",
                      set={"hand": {"description": str(toml)}})
     assert res.summary["status"] == "completed", res.summary["reason"]
+
+
+def test_idealisation_overrides_reach_the_model():
+    from jacctl_hands.shadow import ShadowHand
+
+    base = ShadowHand(ShadowHand.Config(markers=False))
+    base.open(np.random.default_rng(0))
+    h = ShadowHand(ShadowHand.Config(markers=False, sim_noslip=0, sim_cone="pyramidal",
+                                     sim_servo_scale=0.25, sim_pen_friction=0.7))
+    h.open(np.random.default_rng(0))
+    assert base.model.opt.noslip_iterations > 0 and h.model.opt.noslip_iterations == 0
+    assert int(h.model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
+    i = h.ids[0]
+    assert h.model.actuator_gainprm[i, 0] == pytest.approx(0.25 * base.model.actuator_gainprm[i, 0])
+    assert h.model.actuator_biasprm[i, 1] == pytest.approx(0.25 * base.model.actuator_biasprm[i, 1])
+    pen = h.model.geom_bodyid == h.pen_body
+    assert np.all(h.model.geom_friction[pen, 0] == 0.7)
+    assert not np.all(base.model.geom_friction[pen, 0] == 0.7)

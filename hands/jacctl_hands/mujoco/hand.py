@@ -44,6 +44,14 @@ class MujocoHandConfig:
     fingers_only: bool = param(False, "leave the wrist out of the controlled joints and hold "
                                "it at its grip command (pure in-hand writing; a hand "
                                "without a wrist: no change)")
+    # the simulation's idealisations, to measure what each buys (docs/results.md)
+    sim_noslip: int = param(-1, "noslip solver iterations; -1 = the scene's", "[-1, 1000]")
+    sim_cone: str = param("", "friction cone; empty = the scene's",
+                          choices=("", "pyramidal", "elliptic"))
+    sim_servo_scale: float = param(1.0, "scale of every position servo's stiffness kp (kv by "
+                                   "its square root); 1 = the scene's", "(0, 100]")
+    sim_pen_friction: float = param(-1.0, "sliding friction of the pen's geoms; -1 = the "
+                                    "scene's", "[-1, 10]")
 
 
 @dataclass(frozen=True)
@@ -126,6 +134,7 @@ class MujocoHand(SimulatedHand):
             log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
         model, grasp = self._build()
+        self._idealise(model)
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
         key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "grasp")
         if key >= 0:
@@ -166,6 +175,24 @@ class MujocoHand(SimulatedHand):
         )
         self.in_hand = self.motion = None  # made from the final info (see _meters)
         return self.info
+
+    def _idealise(self, model: mujoco.MjModel) -> None:
+        """Apply the ``sim_*`` overrides of the scene's contact and servo settings."""
+        c = self.config
+        if c.sim_noslip >= 0:
+            model.opt.noslip_iterations = c.sim_noslip
+        if c.sim_cone:
+            model.opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+                              "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[c.sim_cone]
+        if c.sim_servo_scale != 1.0:
+            pos = model.actuator_biastype == int(mujoco.mjtBias.mjBIAS_AFFINE)
+            model.actuator_gainprm[pos, 0] *= c.sim_servo_scale
+            model.actuator_biasprm[pos, 1] *= c.sim_servo_scale
+            model.actuator_biasprm[pos, 2] *= c.sim_servo_scale ** 0.5
+        if c.sim_pen_friction >= 0:
+            tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "pen_tip")
+            model.geom_friction[model.geom_bodyid == model.site_bodyid[tip], 0] = \
+                c.sim_pen_friction
 
     def _meters(self) -> None:
         """The in-hand and joint-group meters (:mod:`.inhand`), from ``self.info`` as the
