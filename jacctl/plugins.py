@@ -31,7 +31,6 @@ from .errors import PluginError
 from .interfaces import Controller, Estimator, Hand, Sensor, Task
 
 
-
 @dataclass(frozen=True)
 class Kind:
     """One kind of plugin, defined here once: its name (the ``--NAME`` option of ``jacctl
@@ -65,15 +64,25 @@ class Plugin:
     kind: one of ``KINDS``. name: what users type (``--hand shadow``).
     factory: a class with a nested ``Config`` dataclass, called as ``factory(config)``.
     summary: one line for ``jacctl plugins``; defaults to the class docstring's first line.
+
+    A class that names itself (``plugin_name = "wuji"``, which its own messages use) is
+    registered without writing the name again: ``Plugin("hand", WujiHand)``.
     """
 
     kind: str
-    name: str
-    factory: type
+    name: str | type
+    factory: type | None = None
     summary: str = ""
     source: str = field(default="", compare=False)
 
     def __post_init__(self):
+        if self.factory is None and isinstance(self.name, type):  # Plugin(kind, Class)
+            cls = self.name
+            if not isinstance(getattr(cls, "plugin_name", None), str):
+                raise ValueError(f"plugin class {cls.__name__} has no plugin_name; use "
+                                 f"Plugin(kind, name, {cls.__name__})")
+            object.__setattr__(self, "factory", cls)
+            object.__setattr__(self, "name", cls.plugin_name)
         if self.kind not in KINDS:
             raise ValueError(f"plugin {self.name!r}: kind must be one of {KINDS}")
         if not hasattr(self.factory, "Config"):

@@ -3,6 +3,8 @@ collected once through the hook, then cached until the registrations change."""
 
 from dataclasses import dataclass
 
+import pytest
+
 from jacctl import Plugin, PluginManager, Task, hookimpl
 from jacctl.cli import run as run_command
 from jacctl.plugins import DEFAULTS, KIND_TABLE, KINDS
@@ -50,3 +52,13 @@ def test_the_table_is_cached_and_refreshed_on_registration():
     assert "dot" in pm.all()["task"] and pm.all() is not first
     pm.unregister(extra)
     assert "dot" not in pm.all()["task"]
+
+
+def test_a_class_that_names_itself_is_registered_under_that_name():
+    class Named(Dot):
+        plugin_name = "named-dot"
+
+    assert Plugin("task", Named).name == "named-dot"
+    assert Plugin("task", Named).factory is Named
+    with pytest.raises(ValueError, match="no plugin_name"):
+        Plugin("task", Dot)

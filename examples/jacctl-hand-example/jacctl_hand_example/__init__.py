@@ -28,4 +28,4 @@ class ExampleWuji(DescribedHand):
 
 @hookimpl
 def jacctl_plugins():
-    return [Plugin("hand", "example-wuji", ExampleWuji)]
+    return [Plugin("hand", ExampleWuji)]

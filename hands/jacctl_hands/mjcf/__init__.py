@@ -54,7 +54,7 @@ class MjcfHand(DescribedHand):
 
 @hookimpl
 def jacctl_plugins():
-    return [Plugin("hand", "mjcf", MjcfHand)]
+    return [Plugin("hand", MjcfHand)]
 
 
 @hookimpl

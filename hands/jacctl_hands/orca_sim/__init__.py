@@ -77,4 +77,4 @@ class OrcaSimHand(PackagedHand):
 
 @hookimpl
 def jacctl_plugins():
-    return [Plugin("hand", "orca-sim", OrcaSimHand)]
+    return [Plugin("hand", OrcaSimHand)]

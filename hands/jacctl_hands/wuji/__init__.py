@@ -61,4 +61,4 @@ class WujiHand(PackagedHand):
 
 @hookimpl
 def jacctl_plugins():
-    return [Plugin("hand", "wuji", WujiHand)]
+    return [Plugin("hand", WujiHand)]
