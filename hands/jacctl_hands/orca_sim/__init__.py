@@ -50,10 +50,13 @@ DESCRIPTION = dict(
     # the paper's ORCA held the pen in a sleeve ~4x its diameter: a 15 mm radius pen rolls
     # and translates under finger motion (6 mm: stick-slip, y not controllable); tip 12 cm
     # from the grip for reach. The grasp is turned 90 deg about the vertical (search
-    # yaw_deg), so the circle runs where the fingers reach; `jacctl grasp --hand orca-sim`
+    # yaw_deg), so the circle runs where the fingers reach. Squeeze 8 N per contact: the
+    # writing motion moves the fingers relative to each other; at 2 N the index lost the pen
+    # 6 s into tracking, the pen pivoted between thumb and middle and half the unseen seeds
+    # diverged (6-12 N: 6/6 seeds 0-5; docs/hands.md). `jacctl grasp --hand orca-sim`
     # reproduces orca_sim/grasp.json exactly.
     scene=dict(pen_radius=0.015, pen_length=0.18, tip_offset=0.12, kp_scale=10.0),
-    search=dict(max_dq=0.02, yaw_deg=90.0),
+    search=dict(max_dq=0.02, yaw_deg=90.0, squeeze=(8.0,), ik_seeds=(0,)),
     gains={
         "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
         "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
