@@ -134,21 +134,19 @@ def test_wuji_writes_a_circle(seed, tmp_path):
     assert s["metrics"]["rmse_xyz_mm"] <= 0.3, s["metrics"]
 
 
-# orca-sim over the first 35 s of the circle. Over the full 90 s its outcome is chaotic:
-# rounding-level changes of the loop's arithmetic flip a seed between completing and
-# diverging, and 10 of 20 unseen seeds diverge 40-80 s into tracking (z drifts 5-8 mm as the
-# pen slides in the grip: issue 10, the grasp). bench/seeds.py --hand orca-sim --seeds 0-5
-# --set run.duration=35 measured 5/6 completed, mean_xy_mm 0.08-0.21; 0.4 still fails on a
-# run that loses the pen (mean_xy 0.7-3 mm then).
+# orca-sim over the full 90 s circle (issue 10): with the pen squeezed 8 N per contact the
+# index keeps it, and bench/seeds.py --hand orca-sim --seeds 0-5 completed 6/6 at mean_xy
+# 0.071-0.083 mm (2 N: 4/6, the index lost the pen and the plant changed under the estimator).
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 3])
 def test_orca_sim_writes_a_circle(seed, tmp_path):
     pytest.importorskip("orca_sim", reason="orca-sim not installed")
-    res = jacctl.run(hand="orca-sim", task="circle", seed=seed, duration=35,
-                     out=tmp_path / "r", figures=False)
+    res = jacctl.run(hand="orca-sim", task="circle", seed=seed, out=tmp_path / "r",
+                     figures=False)
     s = res.summary
     assert s["status"] == "completed", s["reason"]
-    assert s["metrics"]["mean_xy_mm"] <= 0.4, s["metrics"]
+    assert s["tracking_s"] >= 89.9, s["tracking_s"]
+    assert s["metrics"]["mean_xy_mm"] <= 0.3, s["metrics"]
 
 
 def _jacctl(*args, cwd=None):
