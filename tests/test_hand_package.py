@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,7 +62,15 @@ def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder, file, ar
     shipped = json.loads((HANDS / folder / file).read_text())
     for k in ("search_wall_s", "validation"):
         made.pop(k, None), shipped.pop(k, None)
-    assert made == shipped
+    assert made.keys() == shipped.keys()
+    for k in made:  # the same file, up to floating-point noise of the solver and BLAS
+        try:
+            want = np.asarray(shipped[k], float)
+        except (TypeError, ValueError):  # names, dicts: exactly
+            assert made[k] == shipped[k], k
+            continue
+        np.testing.assert_allclose(np.asarray(made[k], float), want, rtol=1e-6, atol=1e-9,
+                                   err_msg=k)
 
 
 def _blocks(md: str) -> list[str]:
