@@ -31,7 +31,7 @@ import numpy as np
 from . import __version__
 from . import config as cfgmod
 from .errors import ConfigError, JacctlError
-from .loop import Loop, Outcome, RunConfig
+from .loop import PHASES, Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
 from .plots import write_figures
 from .plugins import DEFAULTS, KINDS, PluginManager, hookimpl
@@ -314,6 +314,7 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
         "tracking_s": round(outcome.tracking_s, 6),
         "wall_s": round(wall_s, 3),
         "steps": rows,
+        "phases": list(PHASES),  # steps.csv's phase column: an index into these names
         "metrics_source": "true tip" if truth_known else "sensor",
         "metrics": tracking_metrics(x_ref, x_best),
         "sensor_metrics": tracking_metrics(x_ref, x_meas),

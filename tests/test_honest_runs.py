@@ -38,6 +38,8 @@ def test_summary_is_what_steps_csv_holds_with_a_live_truth_buffer(tmp_path):
     assert s["status"] == "completed" and s["metrics_source"] == "true tip"
     metrics, rows = recompute(res.path)
     assert s["steps"] == rows == res.outcome.steps
+    phases = jacctl.load_run(res.path).steps["phase"]  # numbers, named by the summary
+    assert [s["phases"][int(p)] for p in (phases[0], phases[-1])] == ["settle", "track"]
     for k, v in metrics.items():
         assert s["metrics"][k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
     steps = jacctl.load_run(res.path).steps
