@@ -12,8 +12,19 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from jacctl import JacctlError
+
 TARGET_RGBA = (0.1, 0.8, 0.2, 1.0)
 TRACE_RGBA = (0.9, 0.1, 0.1, 1.0)
+
+
+def model_and_data(hand, option: str):
+    """The hand's MuJoCo ``(model, data)``, or a one-line error naming the ``option``."""
+    model, data = getattr(hand, "model", None), getattr(hand, "data", None)
+    if model is None or data is None:
+        raise JacctlError(f"{option} needs a MuJoCo hand; {type(hand).__name__} has no "
+                          f"model/data")
+    return model, data
 
 
 def moving_geoms(model) -> np.ndarray:

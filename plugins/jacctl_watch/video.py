@@ -16,7 +16,7 @@ import numpy as np
 
 from jacctl import JacctlError, SimulatedHand
 
-from .scene import Overlay, frame_camera, inset
+from .scene import Overlay, frame_camera, inset, model_and_data
 
 
 def parse_size(size: str) -> tuple[int, int]:
@@ -115,11 +115,9 @@ class VideoRecorder:
         self.overlay.add(step, parts.get("task"), self.track_s)
         if self.painter is None:
             hand = parts["hand"]
-            if getattr(hand, "model", None) is None or getattr(hand, "data", None) is None:
-                raise JacctlError(f"--video needs a MuJoCo hand; {type(hand).__name__} has "
-                                  f"no model/data")
+            model, data = model_and_data(hand, "--video")
             tip = hand.true_tip() if hasattr(hand, "true_tip") else None
-            self.painter = Painter(hand.model, hand.data, self.size, tip)
+            self.painter = Painter(model, data, self.size, tip)
             self.encoder = Encoder(self.path, self.size, self.fps)
             self.next_t = step.t
         rgb = None

@@ -11,7 +11,7 @@ import time
 
 from jacctl import JacctlError, SimulatedHand
 
-from .scene import Overlay, frame_camera
+from .scene import Overlay, frame_camera, model_and_data
 
 
 def display_available() -> bool:
@@ -45,13 +45,11 @@ class Viewer:
             import mujoco.viewer
 
             hand = parts["hand"]
-            if getattr(hand, "model", None) is None or getattr(hand, "data", None) is None:
-                raise JacctlError(f"--viewer needs a MuJoCo hand; {type(hand).__name__} "
-                                  f"has no model/data")
-            self.handle = mujoco.viewer.launch_passive(hand.model, hand.data,
+            model, data = model_and_data(hand, "--viewer")
+            self.handle = mujoco.viewer.launch_passive(model, data,
                                                        show_left_ui=False,
                                                        show_right_ui=False)
-            cam = frame_camera(hand.model, hand.data, hand.true_tip())
+            cam = frame_camera(model, data, hand.true_tip())
             with self.handle.lock():
                 self.handle.cam.lookat[:] = cam.lookat
                 self.handle.cam.distance = cam.distance
