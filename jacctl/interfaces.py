@@ -31,9 +31,10 @@ import numpy as np
 class Measurement:
     """One pen-tip observation.
 
-    t: capture time of the observation (s), on the sensor's clock (:meth:`Sensor.now`):
-        when the image was exposed, not when it reached the loop. The loop measures
-        every measurement's age as ``sensor.now() - t`` when it acts on it.
+    t: capture time of the observation (s), on the loop's clock (the simulation's time
+        on a :class:`SimulatedHand`, else :meth:`Sensor.now`): when the image was
+        exposed, not when it reached the loop. The loop measures every measurement's age
+        as ``now - t`` when it acts on it.
     x: pen tip in the paper frame (m), shape (3,). Meaningless when ``valid`` is False.
     valid: False when this update carries no usable position (marker lost, dropout).
     truth: the true tip at capture time where the sensor knows it (simulation), else None.

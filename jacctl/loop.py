@@ -159,6 +159,7 @@ class Loop:
         self.on_step, self.progress = on_step, progress
         self.outcome = Outcome()
         self.limits: list = []
+        self.meter: TimingMeter | None = None  # the run's measured timing, made in _run
         self._checked: float | None = None  # the sensor period, once check() passed
 
     def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
@@ -227,7 +228,7 @@ class Loop:
             out.status, out.reason = "aborted", f"error: {type(exc).__name__}: {exc}"
             raise
         finally:
-            out.timing = self.meter.summary() if hasattr(self, "meter") else {}
+            out.timing = self.meter.summary() if self.meter is not None else {}
             hand.hold()
             self.sensor.close()
             hand.close()

@@ -1,7 +1,8 @@
 """Time in the loop: which command was in effect when, and how old each measurement is.
 
 Every measurement carries its capture time ``t`` and every command the loop sends is
-stamped with the sensor's clock (``sensor.now()``) when it is sent. Two things follow
+stamped with the same clock when it is sent (the simulation's time, or ``sensor.now()``
+on hardware). Two things follow
 (docs/architecture.md, "Timing"):
 
 * **pairing**: the motion measured between captures t_{k-1} and t_k was caused by the

@@ -40,7 +40,6 @@ import numpy as np
 from jacctl import Controller, HandInfo, Plugin, Timing, hookimpl, param
 
 
-
 def damped_pinv(J: np.ndarray, eps: float) -> np.ndarray:
     """J^T (J J^T + eps I)^-1, the Tikhonov-damped right pseudo-inverse."""
     m = J.shape[0]

@@ -55,10 +55,6 @@ class GroundTruthSensor(Sensor):
         return 1.0 / self.config.rate
 
     @property
-    def frame_period(self) -> float:
-        return 1.0 / (self.config.camera_rate or self.config.rate)
-
-    @property
     def max_latency(self) -> float:
         return self.config.latency + self.config.jitter
 

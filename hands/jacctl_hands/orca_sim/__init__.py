@@ -60,7 +60,8 @@ DESCRIPTION = dict(
     gains={
         "estimator.rls": {"r": 0.001, "p_init": 0.1, "p_floor": 0.01, "forgetting": 0.999},
         "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
-        # k_pb 3: 5/5 seeds (0.5: 1/5, 2 and 5: 4/5, 10: 0/5)
+        # k_pb 3: the best tried under the ideal and both late sensors (window table in
+        # docs/hands.md; with the ideal sensor alone 3-10 all complete)
         "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 3.0},
     },
 )
