@@ -91,11 +91,17 @@ class Timing:
     age: median age of a measurement when the loop acts on it, ``now - t`` (s): the
         sensor's latency as the loop sees it, including any transport and jitter.
     age_p95: 95th percentile of that age (s).
+    noise: the tip measurement's noise, standard deviation per axis (m), measured from the
+        data: each measurement's residual against the straight line through its two
+        neighbours in time (motion over two frames is nearly straight, noise is not),
+        scaled to a single measurement's spread, robustly (median absolute residual).
+        0 when not measured yet.
     """
 
     period: float
     age: float
     age_p95: float
+    noise: float = 0.0
 
     @property
     def delay(self) -> float:
@@ -246,6 +252,15 @@ class Estimator(ABC):
     @abstractmethod
     def J(self) -> np.ndarray:
         """The current estimate, shape (m, N)."""
+
+    def set_timing(self, timing: Timing) -> None:
+        """Told the loop's measured :class:`Timing` (period, age, tip noise) when the
+        excitation starts (measured over the settle) and again when tracking starts
+        (measured over settle and excitation).
+
+        An estimator whose step must follow the sensor's noise and rate derives it here
+        (``rls`` does); the default ignores it.
+        """
 
 
 class Controller(ABC):

@@ -21,7 +21,9 @@ Phases, timed from measurement timestamps: ``settle`` (hold the grip) ->
 ``excite`` (Catmull-Rom sweep through grip poses, then a settle at q0, with the
 estimator running) -> ``track`` (task reference, controller) -> done. When tracking
 starts the controller is told the loop's measured :class:`~jacctl.interfaces.Timing`
-(capture interval and measurement age), from which it derives its delay-dependent gains.
+(capture interval, measurement age, tip noise), from which it derives its delay-dependent
+gains; the estimator is told it when the excitation starts (measured over the settle)
+and again when tracking starts, from which ``rls`` derives its noise variance.
 
 A supervisor ends the run early and leaves the hand holding still when
 * the sensor is stale: no valid measurement for ``stale_periods`` periods, or only
@@ -140,6 +142,13 @@ def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float,
     return apply_limits(default_limits(info, period), q_next, q_cmd, dt)
 
 
+def tell_timing(part, meter: TimingMeter) -> None:
+    """Give an estimator or controller the measured :class:`Timing` (duck-typed parts may
+    lack ``set_timing``)."""
+    if hasattr(part, "set_timing"):
+        part.set_timing(meter.timing())
+
+
 class Loop:
     """Runs one writing session on already-built parts. See the module docstring."""
 
@@ -250,7 +259,7 @@ class Loop:
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_x = None
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
-        tracking, t_start = False, 0.0
+        tracking, t_start, estimating = False, 0.0, False
         lo = hi = None  # box of tip positions seen during the excitation
         last_phase = -1
 
@@ -262,6 +271,7 @@ class Loop:
                 m = type(m)(t=m.t, x=m.x, valid=False)  # not new: never data
             if m.valid:
                 meter.age(age)
+                meter.tip(m.t, m.x, consecutive=pair_ok)
             if not m.valid or age > cfg.stale_s:
                 misses += 1
                 if misses >= cfg.stale_periods:
@@ -282,6 +292,9 @@ class Loop:
             q, qdot = hand.read()
             updated = False
             frozen = tracking and 0 <= cfg.freeze_after <= m.t - t_start
+            if not estimating and tau >= t_excite:  # the settle measured period and noise
+                estimating = True
+                tell_timing(est, meter)
             if pair_ok and tau > t_excite and not frozen:
                 if cfg.pairing == "history":
                     dq_pair = history.moved(prev_t, m.t)
@@ -304,8 +317,8 @@ class Loop:
                     tracking, t_start = True, m.t
                     hand.on_phase(PHASES[Phase.TRACK])
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
-                    if hasattr(self.controller, "set_timing"):  # not on a duck-typed one
-                        self.controller.set_timing(meter.timing())
+                    tell_timing(est, meter)  # now measured over the excitation as well
+                    tell_timing(self.controller, meter)
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
                 if ts >= self.tracking_s:

@@ -59,18 +59,47 @@ class CommandHistory:
 
 
 class TimingMeter:
-    """Measured capture intervals and ages, and the timestamp faults of a sensor.
+    """Measured capture intervals, ages and tip noise, and the timestamp faults of a sensor.
 
     A capture time that does not advance (``dt <= 0``) or that jumps by more than
     ``jump_periods`` nominal periods is counted and never used as data.
+
+    Noise (:meth:`tip`): the middle one of three consecutive measurements x0, x1, x2
+    (times t0 < t1 < t2) is compared with the line through the outer two,
+    ``res = x1 - (b x0 + a x2)``, ``a = (t1 - t0) / (t2 - t0)``, ``b = 1 - a``. With
+    independent noise of standard deviation s per axis, ``res`` has spread
+    ``s sqrt(1 + a^2 + b^2)`` (``1.22 s`` at even spacing) plus the path's curvature over two
+    frames (a 1 mm/s circle of 2.5 mm radius: 0.01 um at 15 Hz), so
+    ``s = 1.4826 median(|res| / sqrt(1 + a^2 + b^2))`` over all axes (robust to outliers).
     """
 
     def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0):
         self.nominal, self.jump = period, jump_periods * period
         self.intervals: deque[float] = deque(maxlen=keep)
         self.ages: deque[float] = deque(maxlen=keep)
+        self.residuals: deque[float] = deque(maxlen=3 * keep)
+        self._last: list[tuple[float, np.ndarray]] = []  # up to two (t, x) before this one
         self.backwards = self.jumps = 0
         self.age_max = 0.0
+
+    def tip(self, t: float, x: np.ndarray, consecutive: bool = True) -> None:
+        """Record one valid measurement; ``consecutive=False`` when the interval from the
+        previous one was not usable (the line then starts afresh)."""
+        if not consecutive:
+            self._last.clear()
+        x = np.asarray(x, float)
+        if len(self._last) == 2:
+            (t0, x0), (t1, x1) = self._last
+            a = (t1 - t0) / (t - t0)
+            res = (x1 - ((1.0 - a) * x0 + a * x)) / np.sqrt(1.0 + a * a + (1.0 - a) ** 2)
+            self.residuals.extend(np.abs(res[np.isfinite(res)]))
+            self._last.pop(0)
+        self._last.append((t, x.copy()))
+
+    @property
+    def noise(self) -> float:
+        """Tip measurement noise, standard deviation per axis (m); 0 before three samples."""
+        return 1.4826 * float(np.median(self.residuals)) if self.residuals else 0.0
 
     def interval_ok(self, dt: float) -> bool:
         """Record one capture interval; False when it must not be used as data."""
@@ -91,7 +120,7 @@ class TimingMeter:
         period = float(np.median(self.intervals)) if self.intervals else self.nominal
         ages = np.asarray(self.ages) if self.ages else np.zeros(1)
         return Timing(period=period, age=float(np.median(ages)),
-                      age_p95=float(np.percentile(ages, 95)))
+                      age_p95=float(np.percentile(ages, 95)), noise=self.noise)
 
     def summary(self) -> dict:
         t = self.timing()
@@ -100,6 +129,7 @@ class TimingMeter:
             "age_median_s": round(t.age, 6),
             "age_p95_s": round(t.age_p95, 6),
             "age_max_s": round(self.age_max, 6),
+            "tip_noise_m": float(f"{t.noise:.4g}"),
             "timestamps_backwards": self.backwards,
             "timestamp_jumps": self.jumps,
         }

@@ -65,9 +65,37 @@ def test_gate_on_measured_velocity_skips_the_update():
     est.reset(2, 3)
     assert not est.update(np.ones(3), np.ones(2), np.array([0.005, -0.009, 0.0]))
     np.testing.assert_array_equal(est.J, np.zeros((2, 3)))
-    np.testing.assert_array_equal(est.p, np.full(3, 0.1))
+    np.testing.assert_array_equal(est.p, np.full(3, est.config.p_init))
     assert est.update(np.ones(3), np.ones(2), np.array([0.0, -0.02, 0.0]))
     assert np.abs(est.J).sum() > 0
+
+
+def test_measured_r_follows_the_sensors_noise_and_rate():
+    from jacctl import Timing
+
+    est = make()  # r = 0: from the sensor
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=2e-5))
+    assert est.r == pytest.approx(2 * (2e-5 / 0.02) ** 2)  # 2e-6 (m/s)^2
+    est.set_timing(Timing(period=1 / 15, age=0.133, age_p95=0.133, noise=1e-4))
+    assert est.r == pytest.approx(4.5e-6)
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=0.0))  # noise-free
+    assert est.r == pytest.approx(2 * (est.config.noise_floor / 0.02) ** 2)
+    fixed = make(r=0.3)
+    fixed.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=1e-4))
+    assert fixed.r == 0.3  # a set r is kept
+
+
+def test_noisier_sensor_moves_J_less_per_update():
+    from jacctl import Timing
+
+    steps = []
+    for noise in (2e-5, 1e-4):
+        est = make(p_init=1e-4, p_floor=1e-4)
+        est.reset(1, 2)
+        est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=noise))
+        est.update(np.array([0.05, 0.0]), np.array([1e-3]), MOVING)
+        steps.append(float(est.J[0, 0]))
+    assert 0 < steps[1] < steps[0] / 5  # 25x the variance: a much smaller step
 
 
 def test_floor_above_init_is_refused():

@@ -120,3 +120,17 @@ def test_a_latency_beyond_the_stale_limit_fails_before_the_hand_moves():
     with pytest.raises(JacctlError, match=r"0\.8 s after capture.*stale_s=0\.5"):
         loop.run()
     assert hand.time == 0.0 and not hand.q.any()
+
+
+def test_meter_measures_the_tip_noise_not_the_motion():
+    from jacctl.timing import TimingMeter
+
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.04, 0.09, 3000))  # uneven capture intervals
+    path = np.stack([2e-3 * np.sin(0.4 * t), 1e-3 * t, np.zeros_like(t)], 1)  # mm/s motion
+    for noise in (0.0, 5e-5):
+        meter = TimingMeter(1 / 15)
+        for k, (tk, xk) in enumerate(zip(t, path + rng.normal(0, noise, path.shape))):
+            meter.tip(tk, xk, consecutive=k != 1500)  # one break in the chain
+        assert meter.noise == pytest.approx(noise, rel=0.05, abs=1e-7)
+        assert meter.timing().noise == meter.noise

@@ -8,10 +8,22 @@ With P = diag(p), p initialised to p_init * 1 and J to zero, each gated step::
     p <- p ⊙ (1 - p ⊙ qdot ⊙ qdot / s)
     p <- clip(p, p_floor, p_init)
 
-qdot is the previous commanded increment / dt; the update runs only when the
-measured joint velocity max_i |qdot_meas_i| exceeds ``gate``. The denominator is
-a single scalar shared by all joints: dividing per joint (as the public reference
-code does) overshoots whenever several joints move at once.
+qdot is the command motion executed between the two captures / their interval; the
+update runs only when the measured joint velocity max_i |qdot_meas_i| exceeds ``gate``.
+The denominator is a single scalar shared by all joints: dividing per joint (as the
+public reference code does) overshoots whenever several joints move at once.
+
+Units, and the noise the step follows: p is the variance of one entry of J ((m/rad)^2)
+and r the variance of one axis of the observed velocity xdot ((m/s)^2), so the step
+p qdot / s weighs what J may still be wrong by against what the measurement may be wrong
+by. ``r = 0`` (the default) takes r from the sensor as the loop measures it
+(:class:`jacctl.Timing`: tip noise s per axis and capture interval T): a velocity
+differenced from two positions with independent noise has variance ``r = 2 s^2 / T^2``.
+A noisier or slower sensor thus gets a smaller step per update, without retuning: at 50 Hz
+with 20 um noise r = 2e-6 (m/s)^2; a 15 Hz camera with 100 um noise, 4.5e-6. The loop
+tells it when the excitation starts (measured over the settle) and refines it when
+tracking starts. Below ``noise_floor`` the sensor counts as that noisy (a noise-free
+simulated sensor would otherwise make every step jump to the newest sample).
 """
 
 from __future__ import annotations
@@ -20,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jacctl import ConfigError, Estimator, Plugin, hookimpl, param
+from jacctl import ConfigError, Estimator, Plugin, Timing, hookimpl, param
 
 
 class RLSEstimator(Estimator):
@@ -28,9 +40,13 @@ class RLSEstimator(Estimator):
 
     @dataclass(frozen=True)
     class Config:
-        r: float = param(0.01, "observation-noise variance r", "(0, inf)")
-        p_init: float = param(0.1, "initial (and maximum) covariance p_init", "(0, inf)")
-        p_floor: float = param(0.01, "covariance floor p_floor", "(0, inf)")
+        r: float = param(0.0, "variance of the observed tip velocity per axis ((m/s)^2); "
+                         "0 = from the sensor's measured noise and rate", "[0, inf)")
+        p_init: float = param(2e-5, "initial (and maximum) variance of an entry of J "
+                              "((m/rad)^2)", "(0, inf)")
+        p_floor: float = param(2e-6, "variance floor of an entry of J ((m/rad)^2)", "(0, inf)")
+        noise_floor: float = param(1e-6, "least tip noise assumed when r is measured (m)",
+                                   "(0, inf)")
         forgetting: float = param(0.999, "forgetting factor lambda", "(0, 1]")
         gate: float = param(1e-3, "min of max|qdot_meas| for an update (rad/s)", "[0, inf)")
 
@@ -42,6 +58,15 @@ class RLSEstimator(Estimator):
         self.config = config
         self._J = np.zeros((0, 0))
         self.p = np.zeros(0)
+        # before the loop has measured the sensor: the noise floor at a 50 Hz sensor
+        self.r = config.r or 2.0 * (config.noise_floor * 50.0) ** 2
+
+    def set_timing(self, timing: Timing) -> None:
+        """r from the measured tip noise and capture interval (unless ``r`` is set)."""
+        c = self.config
+        if not c.r:
+            s = max(timing.noise, c.noise_floor)
+            self.r = 2.0 * (s / timing.period) ** 2
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
@@ -53,7 +78,7 @@ class RLSEstimator(Estimator):
             return False
         p = self.p / c.forgetting
         pq = p * qdot
-        s = pq @ qdot + c.r
+        s = pq @ qdot + self.r
         self._J += np.outer(xdot - self._J @ qdot, pq) / s
         self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), c.p_floor), c.p_init)
         return True

@@ -30,7 +30,7 @@ from .scene import Scene
 #: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
 #: of the excitation's command increments (see docs/hands.md, wuji)
 DEFAULT_GAINS = {
-    "estimator.rls": {"r": 0.01, "p_init": 0.01, "p_floor": 0.01, "forgetting": 0.999},
+    "estimator.rls": {"p_init": 2e-6, "p_floor": 2e-6, "forgetting": 0.999},
     "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
     "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
 }

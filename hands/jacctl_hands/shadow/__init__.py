@@ -85,10 +85,11 @@ class ShadowHand(MujocoHand):
         # fingers only: constant 0.03 for xy too; the shrinking p lost the pen
         # ~10 s into an xy circle (seed 4), constant 0.03 completed it at 0.027 mm.
         constant = axes_of(config, note=False) == "xyz" or config.fingers_only
-        p_init, p_floor = (0.03, 0.03) if constant else (0.1, 0.01)
+        # (p in (m/rad)^2, r measured: these were 0.03 and 0.1 -> 0.01 with r fixed at 0.001,
+        # the same steps at the 50 Hz, 20 um sensor they were tuned with, where r = 2e-6)
+        p_init, p_floor = (6e-5, 6e-5) if constant else (2e-4, 2e-5)
         return {
-            "estimator.rls": {"r": 0.001, "p_init": p_init, "p_floor": p_floor,
-                              "forgetting": 0.999},
+            "estimator.rls": {"p_init": p_init, "p_floor": p_floor, "forgetting": 0.999},
             "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
             "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
         }
