@@ -4,7 +4,7 @@ Configuration is merged per kind, later sources winning:
 
 1. the plugin's ``Config`` defaults;
 2. the hand's recommendations for the chosen plugins (``Hand.recommended``: gains
-   that suit this embodiment, e.g. ``{"estimator.rls": {"r": 0.01}}``);
+   that suit this embodiment, e.g. ``{"estimator.rls": {"p_init": 6e-5}}``);
 3. the TOML run file (``[estimator] name = "rls"  r = 0.01``; ``[run] seed = 3``);
 4. explicit arguments and ``--set kind.field=value``.
 

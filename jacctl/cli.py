@@ -102,7 +102,7 @@ def kind_options(command):
 @click.option("--config", "config_file", type=click.Path(dir_okay=False),
               help="TOML run file with [run], [hand], [estimator], ... tables")
 @click.option("--set", "sets", multiple=True, metavar="KIND.FIELD=VALUE",
-              help="override one config field, e.g. --set estimator.r=0.01 (repeatable)")
+              help="override one config field, e.g. --set sensor.noise=5e-5 (repeatable)")
 @click.option("--text", help="what to write (tasks with a text field: letters); = --set task.text=")
 @click.option("--file", "svg_file", type=click.Path(dir_okay=False),
               help="drawing to trace (svg task); = --set task.file=")

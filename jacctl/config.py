@@ -154,6 +154,6 @@ def parse_set(items: typing.Iterable[str]) -> dict[str, dict[str, str]]:
         key, sep, value = item.partition("=")
         kind, dot, field = key.strip().partition(".")
         if not sep or not dot or not field:
-            raise ConfigError(f"--set {item!r}: expected kind.field=value, e.g. estimator.r=0.01")
+            raise ConfigError(f"--set {item!r}: expected kind.field=value, e.g. sensor.noise=5e-5")
         out.setdefault(kind, {})[field] = value.strip()
     return out

@@ -123,7 +123,7 @@ class Hand(ABC):
     @classmethod
     def recommended(cls, config) -> dict[str, dict]:
         """Settings this hand suggests for the other plugins, by ``kind.name``, e.g.
-        ``{"estimator.rls": {"r": 0.01}}``; a user's own settings win. Default: none."""
+        ``{"estimator.rls": {"p_init": 6e-5}}``; a user's own settings win. Default: none."""
         return {}
 
     @abstractmethod
