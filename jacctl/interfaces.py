@@ -96,12 +96,15 @@ class Timing:
         neighbours in time (motion over two frames is nearly straight, noise is not),
         scaled to a single measurement's spread, robustly (median absolute residual).
         0 when not measured yet.
+    span: median time an estimation pair spans (s, ``run.pair_s`` rounded to captures);
+        0 when not measured yet (then the period).
     """
 
     period: float
     age: float
     age_p95: float
     noise: float = 0.0
+    span: float = 0.0
 
     @property
     def delay(self) -> float:

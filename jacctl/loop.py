@@ -5,14 +5,21 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     m = sensor.read()                          # blocks; m.t is the capture time
     age = now() - m.t                          # how old the measurement is
     q, qdot = hand.read()
-    dq = q_eff(m.t) - q_eff(t_prev)            # commands executed between the captures
-    estimator.update(dq / dt, (x - x_prev) / dt, qdot)   # excitation and tracking
+    t_a, x_a = the capture ~run.pair_s before m.t # the pair's start (at least the previous)
+    dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
+    estimator.update(dq / span, (x - x_a) / span, qdot)   # excitation and tracking
     x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
     q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
     q_next = limits(q_next)                    # finite, rate, range, grip box: always
     hand.command(q_next); history.add(now(), q_next)
 
-``q_eff(t)`` is the command in effect at t: the last one sent strictly before t.
+``q_eff(t)`` is the command in effect at t: the last one sent strictly before t. A pair
+spans ``span = m.t - t_a`` ~ ``run.pair_s``, by default the loop's measured delay
+(period + age, 1 capture with no latency): the tip's motion over the span grows with it
+while the noise of a difference of two positions does not (a 15 Hz camera two frames late
+with 100 um noise pairs over 3 frames: 200 um of motion at 1 mm/s in 140 um of noise,
+instead of 67 um), and the controller, whose bandwidth the same delay limits, cannot use
+what J does faster than that.
 ``now()`` is one clock for captures and commands: the simulation's time on a
 :class:`~jacctl.interfaces.SimulatedHand`, else the sensor's clock (``Sensor.now``,
 monotonic by default, the clock a webcam source stamps its frames with).
@@ -43,6 +50,7 @@ from __future__ import annotations
 
 import time
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -94,6 +102,10 @@ class RunConfig:
     pairing: str = param("history", "regressor of each estimator update: the command motion "
                          "executed between the two captures, or the last increment (ablation)",
                          choices=("history", "last"))
+    pair_s: float = param(-1.0, "time an estimation pair spans: each update pairs the newest "
+                          "capture with the one about this much older (at least the previous "
+                          "one); -1 = the measured loop delay (period + age), 0 = consecutive "
+                          "captures", "[-1, 2]")
     predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
                                 "and the commands sent since its capture")
     freeze_after: float = param(
@@ -140,6 +152,12 @@ def guard(q_next: np.ndarray, q_cmd: np.ndarray, info: HandInfo, dt: float,
     """The loop's safety limits for ``info`` applied to one command (see
     :mod:`jacctl.limits`): finite, rate (over ``min(dt, period)``), range, grip box."""
     return apply_limits(default_limits(info, period), q_next, q_cmd, dt)
+
+
+def base_of(chain, t: float, pair_s: float) -> tuple[float, np.ndarray]:
+    """The start of the estimation pair ending at ``t``: of the earlier captures in ``chain``
+    (oldest first, the previous one last), the one whose age is closest to ``pair_s``."""
+    return min(chain, key=lambda c: abs(t - c[0] - pair_s))
 
 
 def tell_timing(part, meter: TimingMeter) -> None:
@@ -255,9 +273,11 @@ class Loop:
         clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
-        meter = self.meter = TimingMeter(sensor.period)
+        meter = self.meter = TimingMeter(sensor.period, pair_s=cfg.pair_s)
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_x = None
+        chain: deque[tuple[float, np.ndarray]] = deque()  # recent (t, x) with usable intervals
+        pair_s = 0.0  # what a pair spans, set when the excitation starts (run.pair_s)
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
         tracking, t_start, estimating = False, 0.0, False
         lo = hi = None  # box of tip positions seen during the excitation
@@ -294,14 +314,19 @@ class Loop:
             frozen = tracking and 0 <= cfg.freeze_after <= m.t - t_start
             if not estimating and tau >= t_excite:  # the settle measured period and noise
                 estimating = True
+                meter.pair_s = pair_s = cfg.pair_s if cfg.pair_s >= 0 else meter.timing().delay
                 tell_timing(est, meter)
+            if not pair_ok:
+                chain.clear()  # a break in the captures: pairs start afresh
             if pair_ok and tau > t_excite and not frozen:
                 if cfg.pairing == "history":
-                    dq_pair = history.moved(prev_t, m.t)
+                    t_a, x_a = base_of(chain, m.t, pair_s)
+                    span = m.t - t_a
+                    dq_pair = history.moved(t_a, m.t)
+                    meter.span(span)
                 else:
-                    dq_pair = dq_prev
-                xdot = (x - prev_x)[axes] / dt
-                updated = est.update(dq_pair / dt, xdot, qdot)
+                    t_a, x_a, span, dq_pair = prev_t, prev_x, dt, dq_prev
+                updated = est.update(dq_pair / span, (x - x_a)[axes] / span, qdot)
 
             if tau < t_excite:
                 phase, q_next = Phase.SETTLE, info.q_grip
@@ -334,7 +359,10 @@ class Loop:
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
             history.add(clock(), q_cmd)
-            history.forget_before(m.t)
+            chain.append((m.t, x))
+            while len(chain) > 1 and m.t - chain[1][0] >= pair_s:
+                chain.popleft()  # keeps the newest capture at least pair_s old
+            history.forget_before(chain[0][0])
 
             truth = m.truth if m.truth is not None else hand.true_tip()
             step = Step(

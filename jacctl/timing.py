@@ -73,11 +73,13 @@ class TimingMeter:
     ``s = 1.4826 median(|res| / sqrt(1 + a^2 + b^2))`` over all axes (robust to outliers).
     """
 
-    def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0):
-        self.nominal, self.jump = period, jump_periods * period
+    def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0,
+                 pair_s: float = 0.0):
+        self.nominal, self.jump, self.pair_s = period, jump_periods * period, pair_s
         self.intervals: deque[float] = deque(maxlen=keep)
         self.ages: deque[float] = deque(maxlen=keep)
         self.residuals: deque[float] = deque(maxlen=3 * keep)
+        self.spans: deque[float] = deque(maxlen=keep)
         self._last: list[tuple[float, np.ndarray]] = []  # up to two (t, x) before this one
         self.backwards = self.jumps = 0
         self.age_max = 0.0
@@ -112,6 +114,10 @@ class TimingMeter:
         self.intervals.append(dt)
         return True
 
+    def span(self, span: float) -> None:
+        """Record the time one estimation pair spanned."""
+        self.spans.append(span)
+
     def age(self, age: float) -> None:
         self.ages.append(age)
         self.age_max = max(self.age_max, age)
@@ -120,7 +126,9 @@ class TimingMeter:
         period = float(np.median(self.intervals)) if self.intervals else self.nominal
         ages = np.asarray(self.ages) if self.ages else np.zeros(1)
         return Timing(period=period, age=float(np.median(ages)),
-                      age_p95=float(np.percentile(ages, 95)), noise=self.noise)
+                      age_p95=float(np.percentile(ages, 95)), noise=self.noise,
+                      span=float(np.median(self.spans)) if self.spans
+                      else max(1, round(self.pair_s / period)) * period)  # the pairs to come
 
     def summary(self) -> dict:
         t = self.timing()
@@ -130,6 +138,7 @@ class TimingMeter:
             "age_p95_s": round(t.age_p95, 6),
             "age_max_s": round(self.age_max, 6),
             "tip_noise_m": float(f"{t.noise:.4g}"),
+            "pair_span_s": round(t.span, 6),
             "timestamps_backwards": self.backwards,
             "timestamp_jumps": self.jumps,
         }

@@ -32,24 +32,30 @@ class PlantHand(LinearHand):
         return self.info
 
 
-def learned_J(pairing, latency, rate=15.0, seed=3):
+def learned_J(pairing, latency, rate=15.0, seed=3, pair_s=-1.0):
     J = np.random.default_rng(seed).normal(0.0, 0.05, (3, N))
     hand = PlantHand(J)
     sensor = GroundTruthSensor(GroundTruthSensor.Config(rate=rate, latency=latency, noise=0.0))
     # a full-covariance estimator: least squares, exact on a noise-free linear plant
     est = KalmanEstimator(KalmanEstimator.Config(r=1e-8, p_init=1.0, q=0.0))
     run = RunConfig(seed=seed, settle_s=0.2, sweep_s=6.0, excite_settle_s=0.0, duration=0.1,
-                    pairing=pairing)
-    Loop(hand, sensor, est, DampedPinvController(), CircleTask(), run).run()
+                    pairing=pairing, pair_s=pair_s)
+    loop = Loop(hand, sensor, est, DampedPinvController(), CircleTask(), run)
+    loop.run()
+    if pairing == "history":  # the pairs spanned pair_s (default: the delay), in captures
+        span = pair_s if pair_s >= 0 else 1 / rate + latency
+        assert loop.meter.timing().span == pytest.approx(max(1, round(span * rate)) / rate)
     return np.linalg.norm(est.J - J) / np.linalg.norm(J)
 
 
 def test_pairing_learns_the_true_J_behind_a_two_frame_delay():
-    assert learned_J("history", latency=2 / 15) < 1e-4
+    assert learned_J("history", latency=2 / 15) < 1e-4  # pairs spanning the delay, 3 captures
+    assert learned_J("history", latency=2 / 15, pair_s=0.0) < 1e-4  # consecutive captures
     # the last increment is not what caused the motion measured two frames later
     assert learned_J("last", latency=2 / 15) > 0.1
-    # with no delay the two pairings are the same thing
-    assert learned_J("last", latency=0.0) == pytest.approx(learned_J("history", latency=0.0))
+    # with no delay and consecutive pairs the two pairings are the same thing
+    assert learned_J("last", latency=0.0) == pytest.approx(
+        learned_J("history", latency=0.0, pair_s=0.0))
 
 
 def test_history_gives_the_command_in_effect_strictly_before_a_time():

@@ -17,10 +17,10 @@ Units, and the noise the step follows: p is the variance of one entry of J ((m/r
 and r the variance of one axis of the observed velocity xdot ((m/s)^2), so the step
 p qdot / s weighs what J may still be wrong by against what the measurement may be wrong
 by. ``r = 0`` (the default) takes r from the sensor as the loop measures it
-(:class:`jacctl.Timing`: tip noise s per axis and capture interval T): a velocity
-differenced from two positions with independent noise has variance ``r = 2 s^2 / T^2``.
-A noisier or slower sensor thus gets a smaller step per update, without retuning: at 50 Hz
-with 20 um noise r = 2e-6 (m/s)^2; a 15 Hz camera with 100 um noise, 4.5e-6. The loop
+(:class:`jacctl.Timing`: tip noise s per axis and the time T a pair spans, ``span``): a
+velocity differenced from two positions with independent noise has variance
+``r = 2 s^2 / T^2``. A noisier sensor thus gets a smaller step per update, without
+retuning: with the loop's 0.2 s pairs r = 2e-8 (m/s)^2 at 20 um, 5e-7 at 100 um. The loop
 tells it when the excitation starts (measured over the settle) and refines it when
 tracking starts. Below ``noise_floor`` the sensor counts as that noisy (a noise-free
 simulated sensor would otherwise make every step jump to the newest sample).
@@ -66,7 +66,7 @@ class RLSEstimator(Estimator):
         c = self.config
         if not c.r:
             s = max(timing.noise, c.noise_floor)
-            self.r = 2.0 * (s / timing.period) ** 2
+            self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
