@@ -30,6 +30,8 @@ CONDITIONS = {
     "jitter": ("15 Hz, 67 ms + 0-30 ms jitter, 50 um",
                dict(rate=15, latency=0.067, jitter=0.03, noise=5e-5)),
     "30hz": ("30 Hz, 33 ms (1 frame), 50 um", dict(rate=30, latency=0.033, noise=5e-5)),
+    "15hz": ("15 Hz, 67 ms (1 frame), 20 um (README)", dict(rate=15, latency=0.067)),
+    "slow": ("10 Hz, 200 ms (2 frames), 50 um", dict(rate=10, latency=0.2, noise=5e-5)),
 }
 
 
