@@ -77,7 +77,9 @@ def test_measured_r_follows_the_sensors_noise_and_rate():
     est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=2e-5))
     assert est.r == pytest.approx(2 * (2e-5 / 0.02) ** 2)  # 2e-6 (m/s)^2
     est.set_timing(Timing(period=1 / 15, age=0.133, age_p95=0.133, noise=1e-4))
-    assert est.r == pytest.approx(4.5e-6)
+    assert est.r == pytest.approx(4.5e-6)  # consecutive pairs
+    est.set_timing(Timing(period=1 / 15, age=0.133, age_p95=0.133, noise=1e-4, span=0.2))
+    assert est.r == pytest.approx(2 * 1e-8 / (0.2 / 15))  # 3 overlapping pairs: 1.5e-6
     est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, noise=0.0))  # noise-free
     assert est.r == pytest.approx(2 * (est.config.noise_floor / 0.02) ** 2)
     fixed = make(r=0.3)

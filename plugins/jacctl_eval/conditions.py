@@ -44,6 +44,10 @@ CONDITIONS: tuple[Condition, ...] = (
               {"sensor": {"rate": 15.0, "latency": 2 / 15}, "run": {"pairing": "last"}}),
     Condition("15hz-2f-fixed", "15 Hz, 2 frames late, gains not derived from the delay",
               {"sensor": {"rate": 15.0, "latency": 2 / 15}, "controller": {"kp_delay": 0.0}}),
+    Condition("15hz-2f-consec", "15 Hz, 2 frames late, pairs of consecutive captures",
+              {"sensor": {"rate": 15.0, "latency": 2 / 15}, "run": {"pair_s": 0.0}}),
+    Condition("15hz-2f-fixedr", "15 Hz, 2 frames late, rls r fixed (not from the noise)",
+              {"sensor": {"rate": 15.0, "latency": 2 / 15}, "estimator": {"r": 2e-6}}),
 )
 BY_NAME = {c.name: c for c in CONDITIONS}
 

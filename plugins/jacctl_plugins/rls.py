@@ -17,10 +17,12 @@ Units, and the noise the step follows: p is the variance of one entry of J ((m/r
 and r the variance of one axis of the observed velocity xdot ((m/s)^2), so the step
 p qdot / s weighs what J may still be wrong by against what the measurement may be wrong
 by. ``r = 0`` (the default) takes r from the sensor as the loop measures it
-(:class:`jacctl.Timing`: tip noise s per axis and the time T a pair spans, ``span``): a
-velocity differenced from two positions with independent noise has variance
-``r = 2 s^2 / T^2``. A noisier sensor thus gets a smaller step per update, without
-retuning: with the loop's 0.2 s pairs r = 2e-8 (m/s)^2 at 20 um, 5e-7 at 100 um. The loop
+(:class:`jacctl.Timing`: tip noise s per axis, capture interval T, pair span S): a
+velocity differenced from two positions S apart with independent noise has variance
+``2 s^2 / S^2``, and the S / T overlapping pairs that share each capture count it once,
+so ``r = 2 s^2 / (S T)``. A noisier sensor thus gets a smaller step per update, without
+retuning: 2e-6 (m/s)^2 at 50 Hz and 20 um (S = T), 1.5e-6 at 15 Hz two frames late with
+100 um (S = 3 T). The loop
 tells it when the excitation starts (measured over the settle) and refines it when
 tracking starts. Below ``noise_floor`` the sensor counts as that noisy (a noise-free
 simulated sensor would otherwise make every step jump to the newest sample).
