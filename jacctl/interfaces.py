@@ -39,12 +39,19 @@ class Measurement:
     valid: False when this update carries no usable position (marker lost, dropout).
     truth: the true tip at capture time where the sensor knows it (simulation), else None.
         Used only for metrics, never by estimation or control.
+    raw: where ``x`` is filtered (a tracker's smoothed output), the unfiltered observation
+        at ``t``; NaN when this frame had none (the filter coasted or rejected it). The loop
+        estimates J and the sensor's noise from ``raw`` and controls on ``x``: a filter's
+        errors stay correlated over its time constant, which a least-squares estimator
+        mistakes for motion and a noise measure from neighbouring frames does not see.
+        None (the default): ``x`` is unfiltered and serves both.
     """
 
     t: float
     x: np.ndarray
     valid: bool = True
     truth: np.ndarray | None = None
+    raw: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,12 @@
 Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
 
     m = sensor.read()                          # blocks; m.t is the capture time
+    x_e = m.raw if given else m.x              # J and the noise are learned from x_e
     age = now() - m.t                          # how old the measurement is
     q, qdot = hand.read()
     t_a, x_a = the capture ~run.pair_s before m.t # the pair's start (at least the previous)
     dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
-    estimator.update(dq / span, (x - x_a) / span, qdot)   # excitation and tracking
+    estimator.update(dq / span, (x_e - x_a) / span, qdot)  # excitation and tracking
     x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
     q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
     q_next = limits(q_next)                    # finite, rate, range, grip box: always
@@ -275,7 +276,7 @@ class Loop:
         history = CommandHistory(clock(), q_cmd)
         meter = self.meter = TimingMeter(sensor.period, pair_s=cfg.pair_s)
         dq_prev = np.zeros(info.n)
-        t0 = prev_t = prev_x = None
+        t0 = prev_t = prev_e = None
         chain: deque[tuple[float, np.ndarray]] = deque()  # recent (t, x) with usable intervals
         pair_s = 0.0  # what a pair spans, set when the excitation starts (run.pair_s)
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
@@ -289,9 +290,11 @@ class Loop:
             pair_ok = m.valid and prev_t is not None and meter.interval_ok(m.t - prev_t)
             if m.valid and prev_t is not None and m.t <= prev_t:
                 m = type(m)(t=m.t, x=m.x, valid=False)  # not new: never data
+            x_e = np.asarray(m.x if m.raw is None else m.raw, float)  # what J is learned from
             if m.valid:
                 meter.age(age)
-                meter.tip(m.t, m.x, consecutive=pair_ok)
+                meter.tip(m.t, x_e, consecutive=pair_ok)
+            pair_ok = pair_ok and bool(np.all(np.isfinite(x_e)))
             if not m.valid or age > cfg.stale_s:
                 misses += 1
                 if misses >= cfg.stale_periods:
@@ -307,7 +310,7 @@ class Loop:
             x = np.asarray(m.x, float)
             if t0 is None:
                 t0 = prev_t = m.t
-                prev_x = x
+                prev_e = x_e
             tau, dt = m.t - t0, m.t - prev_t
             q, qdot = hand.read()
             updated = False
@@ -318,6 +321,7 @@ class Loop:
                 tell_timing(est, meter)
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
+            pair_ok = pair_ok and bool(chain) and bool(np.all(np.isfinite(prev_e)))
             if pair_ok and tau > t_excite and not frozen:
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)
@@ -325,8 +329,8 @@ class Loop:
                     dq_pair = history.moved(t_a, m.t)
                     meter.span(span)
                 else:
-                    t_a, x_a, span, dq_pair = prev_t, prev_x, dt, dq_prev
-                updated = est.update(dq_pair / span, (x - x_a)[axes] / span, qdot)
+                    t_a, x_a, span, dq_pair = prev_t, prev_e, dt, dq_prev
+                updated = est.update(dq_pair / span, (x_e - x_a)[axes] / span, qdot)
 
             if tau < t_excite:
                 phase, q_next = Phase.SETTLE, info.q_grip
@@ -359,10 +363,11 @@ class Loop:
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
             history.add(clock(), q_cmd)
-            chain.append((m.t, x))
+            if np.all(np.isfinite(x_e)):
+                chain.append((m.t, x_e))
             while len(chain) > 1 and m.t - chain[1][0] >= pair_s:
                 chain.popleft()  # keeps the newest capture at least pair_s old
-            history.forget_before(chain[0][0])
+            history.forget_before(chain[0][0] if chain else m.t)
 
             truth = m.truth if m.truth is not None else hand.true_tip()
             step = Step(
@@ -377,7 +382,7 @@ class Loop:
             err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if tracked else 0.0
             if self.progress:
                 self.progress(tau, self.total_s, PHASES[phase], err_mm)
-            prev_t, prev_x = m.t, x
+            prev_t, prev_e = m.t, x_e
 
             if not hand.pen_held():
                 out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"

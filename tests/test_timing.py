@@ -32,10 +32,20 @@ class PlantHand(LinearHand):
         return self.info
 
 
-def learned_J(pairing, latency, rate=15.0, seed=3, pair_s=-1.0):
+class Filtered(GroundTruthSensor):
+    """Delivers x with a slow, smooth error (a tracker's lag-like drift) and the exact tip
+    as ``raw``: what a filtered camera gives the loop."""
+
+    def read(self):
+        m = super().read()
+        drift = 2e-3 * np.sin(0.7 * m.t + np.arange(3))  # correlated over seconds
+        return dataclasses.replace(m, x=m.x + drift, raw=m.x)
+
+
+def learned_J(pairing, latency, rate=15.0, seed=3, pair_s=-1.0, sensor_cls=GroundTruthSensor):
     J = np.random.default_rng(seed).normal(0.0, 0.05, (3, N))
     hand = PlantHand(J)
-    sensor = GroundTruthSensor(GroundTruthSensor.Config(rate=rate, latency=latency, noise=0.0))
+    sensor = sensor_cls(sensor_cls.Config(rate=rate, latency=latency, noise=0.0))
     # a full-covariance estimator: least squares, exact on a noise-free linear plant
     est = KalmanEstimator(KalmanEstimator.Config(r=1e-8, p_init=1.0, q=0.0))
     run = RunConfig(seed=seed, settle_s=0.2, sweep_s=6.0, excite_settle_s=0.0, duration=0.1,
@@ -56,6 +66,11 @@ def test_pairing_learns_the_true_J_behind_a_two_frame_delay():
     # with no delay and consecutive pairs the two pairings are the same thing
     assert learned_J("last", latency=0.0) == pytest.approx(
         learned_J("history", latency=0.0, pair_s=0.0))
+
+
+def test_J_is_learned_from_the_raw_measurement_not_the_filtered_one():
+    # x carries a smooth 2 mm error; raw is exact: the estimate is as good as without it
+    assert learned_J("history", latency=1 / 15, sensor_cls=Filtered) < 1e-4
 
 
 def test_history_gives_the_command_in_effect_strictly_before_a_time():

@@ -115,7 +115,8 @@ class ArucoSensor(Sensor):
         resync_spread: float = param(0.005, "max spread of those rejections (m)", "(0, 1]")
         coast_s: float = param(0.2, "predict-only time without an accepted measurement "
                                     "before the data are stale (valid=False)", "[0, 10]")
-        smooth: bool = param(True, "deliver the filtered tip (else the gated raw one)")
+        smooth: bool = param(True, "control on the filtered tip (else the gated raw one); J and "
+                                   "the noise are always learned from the raw one")
         dropouts: float = param(0.0, "fault test: fraction of frames dropped", "[0, 1]")
         outliers: float = param(0.0, "fault test: fraction of gross outliers", "[0, 1]")
         outlier_size: float = param(0.02, "fault test: outlier displacement (m)", "(0, 1]")
@@ -374,11 +375,12 @@ class ArucoSensor(Sensor):
         if not self.filter.initialised or self.filter.stale(t):
             self.counts["invalid"] += 1
             return Measurement(t=t, x=np.full(3, np.nan), valid=False, truth=truth)
-        if c.smooth or status not in ("init", "accepted", "resync"):
-            x = self.filter.position
-        else:
-            x = np.asarray(z, float)
-        return Measurement(t=t, x=x, valid=True, truth=truth)
+        seen = status in ("init", "accepted", "resync")
+        raw = np.asarray(z, float) if seen else np.full(3, np.nan)  # the gated measurement
+        if c.smooth:  # control on the filtered tip, estimation on the raw one
+            return Measurement(t=t, x=self.filter.position, valid=True, truth=truth, raw=raw)
+        return Measurement(t=t, x=raw if seen else self.filter.position, valid=True,
+                           truth=truth, raw=raw if not seen else None)
 
     def summary(self) -> dict:
         return self.stats() if hasattr(self, "times") else {}
