@@ -115,7 +115,7 @@ class ArucoSensor(Sensor):
         resync_spread: float = param(0.005, "max spread of those rejections (m)", "(0, 1]")
         coast_s: float = param(0.2, "predict-only time without an accepted measurement "
                                     "before the data are stale (valid=False)", "[0, 10]")
-        smooth: bool = param(True, "control on the filtered tip (else the gated raw one); J and "
+        smooth: bool = param(False, "control on the filtered tip (else the gated raw one); J and "
                                    "the noise are always learned from the raw one")
         dropouts: float = param(0.0, "fault test: fraction of frames dropped", "[0, 1]")
         outliers: float = param(0.0, "fault test: fraction of gross outliers", "[0, 1]")
