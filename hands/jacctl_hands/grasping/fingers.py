@@ -14,6 +14,11 @@ q0 + J_f^T (J_f J_f^T)^-1 dx, and what the fingers can reach:
 * ``circle_radius_mm``: the largest circle the ``circle`` task can draw in that reach: it
   starts at the tip and runs around c = x0 - (r, 0, 0), so it needs 2r along -x and r
   along +-y.
+
+:func:`size_poses` then sizes the grip poses of the excitation from that reach box (a
+fraction of the reach on each side, the largest whose sweep keeps the grip under the
+validation), so that the excitation covers the area the fingers write in: the path
+tasks centre and size their drawing in the box the tip covered during the excitation.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import copy
 import mujoco
 import numpy as np
 
-from .poses import command_jacobian, grip_poses
+from .poses import command_jacobian, grip_poses, reach_poses
 from .scene import GraspScene
 
 
@@ -157,3 +162,54 @@ def fingers_only(S: GraspScene, dj: dict, wrist, amplitude=0.003, max_dq=0.05,
     )
     out.pop("validation", None)
     return out, Sf
+
+
+#: fractions of the fingers' reach the grip poses ask for, tried largest first
+#: (:func:`size_poses`): Shadow's grip held 0.4 of its reach (the middle finger lost the pen
+#: for 25 of 900 sweep steps; 48 at 0.5, the validation allows 44)
+REACH_FRACTIONS = (0.5, 0.45, 0.4, 0.35, 0.3, 0.25)
+#: height excursion of the reach-sized poses (m); 1 mm cost Shadow's grip at 0.4 of its
+#: reach 67 steps without the full grip, 0.5 mm 25
+REACH_POSE_Z = 0.0005
+
+
+def size_poses(Sf: GraspScene, dj: dict, fractions=REACH_FRACTIONS, z=REACH_POSE_Z,
+               amplitudes=(0.003, 0.0015), max_dq=0.05, sweep_end_mm=1.0, log=print) -> dict:
+    """The grip poses of the fingers-only grasp ``dj`` sized from its reach box
+    (:func:`~.poses.reach_poses`, ``fractions`` largest first): each set first swept once
+    (the quick validation: a hold and one seeded sweep), then validated whole
+    (:func:`~.validate.validate`, ``sweep_end_mm``); the first that passes is kept. If
+    none does, the fixed ``amplitudes`` (m) of :func:`~.poses.grip_poses` are tried the
+    same way. ``dj["fingers_only"]["poses"]`` records what was tried, and
+    ``dj["validation"]`` the report of the set kept (the last tried if none passed)."""
+    from .validate import validate
+
+    f = dj["fingers_only"]
+    J, q0 = np.asarray(dj["command_jacobian_mm_per_rad"], float) / 1e3, np.asarray(dj["q0"])
+    sets = [(dict(fraction=fr, z_mm=round(1e3 * z, 3)), reach_poses(J, q0, f["reach_mm"], fr,
+                                                                    z, Sf.axes))
+            for fr in fractions]
+    sets += [(dict(amplitude_mm=round(1e3 * a, 3)), grip_poses(J, q0, a, axes=Sf.axes,
+                                                               max_dq=max_dq))
+             for a in amplitudes]
+    tried = []
+    for entry, poses in sets:
+        dj["grip_poses"] = poses.tolist()
+        rep = validate(Sf, dj, quick=True, circle_s=0, sweep_end_mm=sweep_end_mm)
+        entry["sweep_steps_without_full_grip"] = rep["sweep"][0]["steps_without_full_grip"]
+        full = rep["passed"]
+        if full:
+            rep = validate(Sf, dj, sweep_end_mm=sweep_end_mm)
+        entry["passed"] = rep["passed"]
+        tried.append(entry)
+        what = (f"{entry['fraction']:g} of the reach" if "fraction" in entry
+                else f"{entry['amplitude_mm']:g} mm")
+        log(f"    grip poses at {what}: the sweep lost the full grip for "
+            f"{entry['sweep_steps_without_full_grip']} of 900 steps; "
+            + (f"validation failed {rep['failed'] or 'nothing'}" if full else "not validated"))
+        if rep["passed"]:
+            break
+    f["poses"] = dict({k: v for k, v in tried[-1].items()
+                       if k in ("fraction", "z_mm", "amplitude_mm")}, tried=tried)
+    dj["validation"] = rep
+    return dj

@@ -5,6 +5,10 @@ controlled command is moved by +-delta from the settled grasp, the scene runs
 ``settle_s``, and J[:, k] = (tip(+delta) - tip(-delta)) / (2 delta). From it,
 :func:`grip_poses` makes six small grasp-preserving poses, each the weighted least-norm
 command for a 3 mm tip displacement: q_k = q0 + W J^T (J W J^T)^-1 dx_k.
+:func:`reach_poses` makes the same six poses sized by a measured reach instead (the
+fingers-only grasp, :mod:`.fingers`), so that the excitation sweeps the area the task
+writes in: the loop's tasks place their drawing inside the box the tip covered during
+the excitation.
 """
 
 from __future__ import annotations
@@ -46,4 +50,26 @@ def grip_poses(J, q0, amplitude=0.003, weights=None, axes="xyz", max_dq=0.05):
     for dx in POSE_DIRECTIONS:
         dq = Jw @ (amplitude * dx[rows])
         out.append(q0 + dq * min(1.0, max_dq / (np.abs(dq).max() + 1e-12)))
+    return np.array(out)
+
+
+def reach_poses(J, q0, reach_mm: dict, fraction: float, z: float = 0.0005, axes="xyz"):
+    """Six grip poses sized by the fingers' measured reach (``reach_mm``: ``+x``, ``-x``,
+    ``+y``, ``-y`` in mm, :func:`jacctl_hands.grasping.fingers.reach`): pose k is the
+    least-norm command q0 + J^T (J J^T)^-1 dx_k (on ``axes``) for the in-plane direction
+    (c_x, c_y) of :data:`POSE_DIRECTIONS` [k] (unit length) carried ``fraction`` of the
+    reach on its side, dx_k = fraction (reach[+-x] c_x, reach[+-y] c_y), and the sign of
+    its height component times ``z`` (m). The axis poses then reach ``fraction`` of the
+    reach box on each side and the diagonal ones lie on the ellipse through them, inside
+    the box's corners (where the grip gives first)."""
+    rows = ["xyz".index(a) for a in axes]
+    Jt = J[rows]
+    Jw = Jt.T @ np.linalg.inv(Jt @ Jt.T)
+    out = []
+    for d in POSE_DIRECTIONS:
+        c = d[:2] / np.linalg.norm(d[:2])
+        dx = np.array([1e-3 * fraction * reach_mm["+x" if c[0] > 0 else "-x"] * c[0],
+                       1e-3 * fraction * reach_mm["+y" if c[1] > 0 else "-y"] * c[1],
+                       z * np.sign(d[2])])
+        out.append(np.asarray(q0, float) + Jw @ dx[rows])
     return np.array(out)

@@ -38,8 +38,6 @@ from .scene import CONTROLLED, DEFAULT_SCENE, WRIST, build_spec, controlled_ids
 
 #: squeeze forces the fingers-only search tries (N, before the servos are stiffened)
 FINGERS_SQUEEZE = (3.0, 2.0, 4.0)
-#: grip pose amplitudes (m) the fingers-only validation tries
-FINGERS_AMPLITUDE = (0.003, 0.0015)
 
 HOLD_OTHER = {"robot0:A_RFJ3": 0.0, "robot0:A_RFJ2": 0.0, "robot0:A_RFJ1": 0.0,
               "robot0:A_LFJ4": 0.0, "robot0:A_LFJ3": 0.0, "robot0:A_LFJ2": 0.0,
@@ -188,10 +186,11 @@ def make_fingers_only(squeeze=None, axes="xyz", log=print) -> dict:
     restricted to the finger joints (:func:`jacctl_hands.grasping.fingers.fingers_only`),
     ranked by the circle the fingers reach (up to the default 5 mm radius; more buys
     nothing) and then by the conditioning of J (s_min / s_max), validated with the finger
-    set in that order, each with grip poses of 3 mm and then 1.5 mm (at 3 mm the sweep
-    of the shipped one lost a finger's contact for 70 of 900 steps, at 1.5 mm 39), until
-    one passes."""
+    set in that order, with grip poses sized from the candidate's reach box
+    (:func:`jacctl_hands.grasping.fingers.size_poses`: the largest fraction of the reach
+    whose sweep keeps the grip; then fixed 3 and 1.5 mm poses), until one passes."""
     from ..grasping.fingers import fingers_only as restrict
+    from ..grasping.fingers import size_poses
 
     log("shadow, fingers only (wrist held): tripod fit and remount, the finger columns, "
         "reach, poses and validation")
@@ -206,13 +205,8 @@ def make_fingers_only(squeeze=None, axes="xyz", log=print) -> dict:
         ranked.append(((min(f["circle_radius_mm"], 5.0), f["condition"]), sq, dj, Sf))
     ranked.sort(key=lambda c: c[0], reverse=True)
     for _, sq, dj, Sf in ranked:
-        J, q0 = np.asarray(dj["command_jacobian_mm_per_rad"]) / 1e3, np.asarray(dj["q0"])
-        for amplitude in FINGERS_AMPLITUDE:
-            dj["grip_poses"] = grip_poses(J, q0, amplitude, axes=axes).tolist()
-            dj["fingers_only"]["pose_amplitude_mm"] = 1e3 * amplitude
-            dj["validation"] = validate(Sf, dj, sweep_end_mm=5.0)
-            log(f"  squeeze {sq} N, poses {1e3 * amplitude:g} mm: validation failed "
-                f"{dj['validation']['failed'] or 'nothing'}")
-            if dj["validation"]["passed"]:
-                return dj
+        log(f"  squeeze {sq} N:")
+        dj = size_poses(Sf, dj, sweep_end_mm=5.0, log=log)
+        if dj["validation"]["passed"]:
+            return dj
     return ranked[0][2]
