@@ -25,13 +25,15 @@ def _hand(name, **cfg):
     return jacctl.PluginManager().build("hand", name, cfg)
 
 
-def test_wrist_assisted_shadow_is_the_default():
-    info = _hand("shadow", markers=False).open(np.random.default_rng(0))
+def test_fingers_only_shadow_is_the_default_and_wrist_assisted_an_option():
+    info = _hand("shadow", fingers_only=False, markers=False).open(np.random.default_rng(0))
     assert info.n == 13 and info.joints[:2] == ("WRJ1", "WRJ0")
+    info = _hand("shadow", markers=False).open(np.random.default_rng(0))
+    assert info.n == 11
 
 
 def test_fingers_only_shadow_controls_the_fingers_and_holds_the_wrist():
-    hand = _hand("shadow", fingers_only=True, markers=False)
+    hand = _hand("shadow", markers=False)
     info = hand.open(np.random.default_rng(0))
     assert info.n == 11 and not any(j.startswith("WR") for j in info.joints)
     grasp = json.loads((SHADOW / "grasp_fingers.json").read_text())

@@ -48,8 +48,9 @@ def test_the_example_package_installs_with_pip_and_runs(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("hand,folder,file,args", [
-    ("wuji", "wuji", "grasp.json", []), ("shadow", "shadow", "grasp.json", []),
-    ("shadow", "shadow", "grasp_fingers.json", ["--fingers-only"])])
+    ("wuji", "wuji", "grasp.json", []),
+    ("shadow", "shadow", "grasp.json", ["--wrist-assisted"]),
+    ("shadow", "shadow", "grasp_fingers.json", [])])
 def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder, file, args):
     """The generators are deterministic: the same file as shipped, apart from the wall time
     and the validation report (the shipped wrist-assisted Shadow file has none)."""

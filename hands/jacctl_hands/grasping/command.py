@@ -6,6 +6,7 @@ picture one.
     jacctl grasp --hand wuji --out wuji_grasp.json            # make a grasp (offline)
     jacctl grasp --hand wuji --out g.json --render g.png      # ... and picture it
     jacctl grasp --hand wuji --render wuji.png                # the hand's grasp (its start pose)
+    jacctl grasp --hand shadow --wrist-assisted --out g.json  # Shadow with its wrist
 
 The hand makes its grasp through its classmethod ``make_grasp(config, log, **search)``
 (:meth:`jacctl_hands.mujoco.MujocoHand.make_grasp`): the generic pipeline for described
@@ -31,8 +32,10 @@ from jacctl import JacctlError
               help="hand config, e.g. --set hand.description=myhand.toml")
 @click.option("--squeeze", type=float, multiple=True, help="squeeze forces to try (N)")
 @click.option("--tilt", type=float, help="pen tilt from vertical in the writing pose (deg)")
-@click.option("--fingers-only", is_flag=True,
-              help="a grasp for the fingers alone, the wrist held (= --set hand.fingers_only=true)")
+@click.option("--fingers-only/--wrist-assisted", "fingers_only", default=None,
+              help="a grasp for the fingers alone, the wrist held (= --set "
+                   "hand.fingers_only=true), or with the wrist (= false); default: the "
+                   "hand's default (shadow: fingers only)")
 @click.option("--render", "render", type=click.Path(dir_okay=False), metavar="FILE.png",
               help="picture the grasp from two sides: the one made (with --out), else the "
                    "hand's grasp file at the start pose of a run")
@@ -54,8 +57,8 @@ def grasp_command(hand, out, sets, squeeze, tilt, fingers_only, render):
         raise JacctlError(f"hand {hand!r} is not a MuJoCo hand; jacctl grasp works for "
                           "MuJoCo hands (wuji, orca-sim, mjcf, shadow, a DescribedHand)")
     values = parse_set(sets).get("hand", {})
-    if fingers_only:
-        values["fingers_only"] = True
+    if fingers_only is not None:
+        values["fingers_only"] = fingers_only
     cfg = build(plugin.factory.Config, values, "hand")
     passed = True
     if out:

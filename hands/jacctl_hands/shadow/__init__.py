@@ -3,16 +3,17 @@
 The model comes from gymnasium-robotics' asset files (install ``jacctl[shadow]``;
 gymnasium itself is never imported), assembled into a writing scene by
 :mod:`jacctl_hands.shadow.scene`. The grasp keyframe and the six grip poses of
-the excitation live in ``shadow/grasp.json``, made and checked offline by
-``jacctl grasp --hand shadow`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
+the excitation live in ``shadow/grasp_fingers.json`` (fingers only, the default) and
+``shadow/grasp.json`` (wrist assisted), made and checked offline by ``jacctl grasp
+--hand shadow [--wrist-assisted]`` (:mod:`jacctl_hands.shadow.grasp`, which may use the
 model; the online loop never does).
 
-Controlled (N = 13, wrist assisted, the default, ``grasp.json``): wrist WRJ1, WRJ0, which
-moves most of the pen's path; index FFJ3, FFJ2, FFJ1; middle MFJ3, MFJ2, MFJ1; thumb
-THJ4..THJ0. With ``hand.fingers_only=true`` (N = 11, ``grasp_fingers.json``) the wrist is
-held at its grip command and the fingers alone write. J0 of each finger follows J1
-through the model's coupling tendons, so only J1 is commanded. Ring and little fingers
-hold their grasp pose.
+Controlled (N = 11, fingers only, the default, ``grasp_fingers.json``): index FFJ3, FFJ2,
+FFJ1; middle MFJ3, MFJ2, MFJ1; thumb THJ4..THJ0; the wrist is held at its grip command and
+the fingers alone write. With ``hand.fingers_only=false`` (N = 13, wrist assisted,
+``grasp.json``) the wrist WRJ1, WRJ0 is controlled too and moves most of the pen's path.
+J0 of each finger follows J1 through the model's coupling tendons, so only J1 is
+commanded. Ring and little fingers hold their grasp pose.
 """
 
 from __future__ import annotations
@@ -50,11 +51,15 @@ def add_paper(spec, tip, config) -> None:
 
 
 class ShadowHand(MujocoHand):
-    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: 13 joints
-    with the wrist (default) or the 11 finger joints (``hand.fingers_only``)."""
+    """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: the 11
+    finger joints, the wrist held (default), or 13 with the wrist
+    (``hand.fingers_only=false``)."""
 
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
+        fingers_only: bool = param(True, "write with the 11 finger joints, the wrist held at "
+                                   "its grip command (pure in-hand writing); false: wrist "
+                                   "assisted, 13 joints, the wrist moves most of the path")
         markers: bool = param(True, "add the ArUco desk board, pen marker and desk camera")
         surface: str = param("air", "write in the air, or on a compliant sheet of paper",
                              choices=("air", "paper"))

@@ -1,7 +1,10 @@
 """The Shadow Hand's grasp: its own tripod fit and remount, the shared settle hold,
 command Jacobian, grip poses and validation (:mod:`jacctl_hands.grasping`).
 
-    jacctl grasp --hand shadow --out hands/jacctl_hands/shadow/grasp.json
+    jacctl grasp --hand shadow --wrist-assisted --out hands/jacctl_hands/shadow/grasp.json
+    jacctl grasp --hand shadow --out hands/jacctl_hands/shadow/grasp_fingers.json
+
+The second (the default mode: fingers only, the wrist held) is :func:`make_fingers_only`.
 
 Steps (all deterministic, model-based; only this offline setup uses the model,
 the online estimator/controller must not):
@@ -168,7 +171,8 @@ def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0):
 
 
 def make_grasp(squeeze=None, axes="xyz", log=print, fingers_only=False) -> dict:
-    """:func:`make`, validated like every hand's grasp (``jacctl grasp --hand shadow``);
+    """:func:`make`, validated like every hand's grasp (``jacctl grasp --hand shadow
+    --wrist-assisted``);
     with ``fingers_only`` the grasp of the finger joints, the wrist held
     (:func:`make_fingers_only`)."""
     if fingers_only:
