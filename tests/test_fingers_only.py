@@ -76,6 +76,23 @@ def test_the_fingers_only_grasp_holds_under_the_validation():
     rep = validate(S, dj, quick=True, circle_s=0)
     assert rep["hold"]["held"] and rep["hold"]["drift_mm"] < 1.0, rep
     assert rep["sweep"][0]["held"] and rep["sweep"][0]["steps_without_full_grip"] < 45, rep
+    # the poses are sized from the reach box, so the excitation covers a writing area
+    # (letters are placed in the box it covered): 7.2 x 5.1 mm with the shipped file
+    assert dj["fingers_only"]["poses"]["fraction"] >= 0.25
+    assert min(rep["sweep"][0]["reach_mm"][:2]) >= 4.0, rep["sweep"]
+
+
+def test_reach_poses_ask_a_fraction_of_the_reach_on_each_side():
+    from jacctl_hands.grasping.poses import reach_poses
+
+    rng = np.random.default_rng(0)
+    J, q0 = rng.normal(size=(3, 5)), rng.normal(size=5)
+    reach = {"+x": 3.0, "-x": 12.0, "+y": 5.0, "-y": 4.0}
+    dx = 1e3 * (J @ (reach_poses(J, q0, reach, 0.5, z=0.0005) - q0).T).T   # mm
+    np.testing.assert_allclose(dx[:4], [[1.5, 0, 0.5], [0, 2.5, -0.5], [-6, 0, 0.5],
+                                        [0, -2, -0.5]], atol=1e-9)
+    np.testing.assert_allclose(dx[4], [1.5 / np.sqrt(2), 2.5 / np.sqrt(2), 0], atol=1e-9)
+    np.testing.assert_allclose(dx[5], [-6 / np.sqrt(2), -2 / np.sqrt(2), 0], atol=1e-9)
 
 
 @pytest.mark.slow

@@ -92,15 +92,13 @@ class DescribedHand(MujocoHand):
         dj = make_grasp(desc, log=log, **search)
         if not (config.fingers_only and desc.wrist):
             return dj
-        from .fingers import fingers_only
-        from .validate import validate
+        from .fingers import fingers_only, size_poses
 
         dj, Sf = fingers_only(Scene(desc, dj["scene"]), dj, desc.wrist)
         f = dj["fingers_only"]
         log(f"  fingers only: reach box {f['reach_box_mm'][0]} x {f['reach_box_mm'][1]} mm, "
             f"J singular values {f['singular_values_mm_per_rad']} mm/rad")
-        dj["validation"] = validate(Sf, dj)
-        return dj
+        return size_poses(Sf, dj, log=log)  # grip poses from the reach box, validated
 
     def _grasp_file(self, desc: HandDescription) -> Path:
         path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
