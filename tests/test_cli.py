@@ -75,8 +75,10 @@ def test_missing_shadow_extra_names_the_pip_command(monkeypatch, capsys, tmp_pat
 @pytest.mark.slow
 def test_third_party_task_package_runs_through_the_cli(tmp_path):
     # tests/plugin_example is a separate distribution (jacctl-square) installed by pip
+    # wrist assisted: the square runs +x first from the tip, and Shadow's fingers alone
+    # reach only 3 mm along +x from the grip (their reach box is placed for the circle)
     r = jacctl("run", "--task", "square", "--duration", "12", "--seed", "1", "--quiet",
-               "--out", str(tmp_path / "sq"))
+               "--set", "hand.fingers_only=false", "--out", str(tmp_path / "sq"))
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "sq" / "summary.json").read_text())
     assert s["task"] == "square" and s["status"] == "completed"
