@@ -70,7 +70,8 @@ def test_xy_task_controls_only_the_plane(tmp_path):
 
 
 def test_a_push_on_the_pen_is_reported_and_recovered_from(tmp_path):
-    # wrist assisted: fingers only, the 1 N push diverged (seed 0; docs/hands.md)
+    # wrist assisted (its numbers); fingers only with the reach-sized poses recovered in
+    # 0.04 s (seed 0, measured once), with the earlier 1.5 mm poses it diverged (hands.md)
     res = jacctl.run(seed=0, duration=40, out=tmp_path / "p",
                      set={"hand": {"push_at": 30.0, "push_s": 0.1, "push_force": "(1, 0, 0)",
                                    "fingers_only": False}})
@@ -82,7 +83,8 @@ def test_a_push_on_the_pen_is_reported_and_recovered_from(tmp_path):
 
 
 def test_frozen_jacobian_stops_learning(tmp_path):
-    # wrist assisted: fingers only, J frozen after the 1.5 mm poses diverges, as in the paper
+    # wrist assisted; fingers only, J frozen after the earlier 1.5 mm poses diverged, after
+    # the reach-sized ones it completed (seed 0, 30 s; docs/hands.md)
     res = jacctl.run(seed=0, duration=10, out=tmp_path / "f", set={"run": {"freeze_after": 0},
                                                                    "hand": {"fingers_only": False}})
     steps = load_steps(tmp_path / "f")
