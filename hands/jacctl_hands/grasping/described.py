@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from jacctl import JacctlError, param
@@ -24,7 +25,7 @@ from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
 from ..mujoco.hand import check_joint_set
 from .description import HandDescription
 from .fingers import finger_names
-from .scene import Scene
+from .scene import Scene, build_spec
 
 #: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
 #: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
@@ -42,6 +43,14 @@ class DescribedHandConfig(MujocoHandConfig):
 
     grip_box: float = param(-1.0, "largest distance of any command from the grip (rad); "
                                   "-1 = the description's, 0 = no box", "[-1, 10]")
+    markers: bool = param(True, "add the ArUco desk board, pen marker and desk camera "
+                                "(visual only: no mass, no contacts)")
+    surface: str = param("air", "write in the air, or on a compliant sheet of paper",
+                         choices=("air", "paper"))
+    paper_press: float = param(0.003, "how far the sheet is pressed into the tip when it "
+                                      "comes up at the start of tracking (m)", "[0, 0.01]")
+    paper_stiffness: float = param(30.0, "sheet compliance as a spring (N/m)", "(0, 1e5]")
+    paper_friction: float = param(0.1, "tip-paper sliding friction", "[0, 2]")
 
 
 class DescribedHand(MujocoHand):
@@ -120,10 +129,28 @@ class DescribedHand(MujocoHand):
                         f"hand {desc.name!r}" + (" (fingers only)" if fingers else ""),
                         f"; make one with: jacctl grasp --hand {self.plugin_name} "
                         f"--fingers-only ... --out FILE" if fingers else "")
-        S = Scene(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
-        if S.m.nq != grasp.qpos.size or S.m.nu != grasp.ctrl.size:
+        spec = build_spec(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
+        m = spec.compile()
+        if m.nq != grasp.qpos.size or m.nu != grasp.ctrl.size:
             raise JacctlError(f"grasp file {path} does not fit the model of hand {desc.name!r}")
-        return S.m, grasp
+        if not (self.config.markers or self.config.surface == "paper"):
+            return m, grasp
+        if self.config.markers:  # the shared placement: chosen from the scene
+            from ..markers import add_scene_markers
+
+            add_scene_markers(spec, grasp.qpos, grasp.ctrl, grasp.controlled, grasp.grip_poses)
+        if self.config.surface == "paper":
+            from ..mujoco.scene import add_paper
+
+            d = mujoco.MjData(m)
+            d.qpos[:] = grasp.qpos
+            mujoco.mj_kinematics(m, d)
+            add_paper(spec, d.site("pen_tip").xpos.copy(), self.config.paper_stiffness,
+                      self.config.paper_friction)
+        return spec.compile(), grasp
+
+    def paper_press(self) -> float:
+        return self.config.paper_press
 
     def open(self, rng):
         info = super().open(rng)

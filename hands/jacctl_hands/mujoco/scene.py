@@ -110,3 +110,21 @@ def pen_free_qpos(center, axis_tip) -> np.ndarray:
         x = np.cross([1.0, 0.0, 0.0], z)
     x /= np.linalg.norm(x)
     return np.concatenate([center, quat_from_mat(np.stack([x, np.cross(z, x), z], 1))])
+
+
+def add_paper(spec: mujoco.MjSpec, tip, stiffness: float = 30.0, friction: float = 0.1) -> None:
+    """A compliant sheet under the tip, like the paper's bulged paper (Sec. III-A): a soft
+    contact (a spring of ``stiffness`` N/m) absorbs the uncontrolled height drift.
+
+    The sheet is a mocap body ``paper`` kept 2 cm below the tip ``tip`` (world, the
+    keyframe's) through grip and excitation and brought up against the tip when tracking
+    starts (``MujocoHand.on_phase``), as a person, or the paper's arm, sets the pen down
+    after the excitation. Its friction (``friction``, sliding), not the pen's grip
+    friction, acts at the tip."""
+    body = spec.worldbody.add_body(name="paper", mocap=True,
+                                   pos=[float(tip[0]), float(tip[1]), float(tip[2]) - 0.02])
+    g = body.add_geom(name="paper", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, 0.0005],
+                      pos=[0, 0, -0.0005], rgba=[0.97, 0.97, 0.94, 1], condim=3,
+                      friction=[friction, 0.005, 0.0001])
+    g.solref = [-stiffness, -2.0 * np.sqrt(stiffness * 0.01)]
+    g.priority = 1

@@ -19,9 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-
 from jacctl import Plugin, hookimpl, param
 
 from ..axes import axes_of
@@ -34,19 +31,11 @@ from .scene import FINGERS_JSON as DATA_FINGERS
 
 
 def add_paper(spec, tip, config) -> None:
-    """A compliant sheet under the tip, like the paper's bulged paper (Sec. III-A): a soft
-    contact (a spring of ``paper_stiffness``) absorbs the uncontrolled height drift.
+    """The compliant sheet of :func:`jacctl_hands.mujoco.scene.add_paper` with this hand's
+    ``paper_stiffness`` and ``paper_friction``."""
+    from ..mujoco.scene import add_paper as shared
 
-    The sheet is a mocap body kept 2 cm below the tip through grip and excitation and
-    brought up against the tip when tracking starts (MujocoHand.on_phase), as a
-    person, or the paper's arm, sets the pen down after the excitation."""
-    body = spec.worldbody.add_body(name="paper", mocap=True,
-                                   pos=[float(tip[0]), float(tip[1]), float(tip[2]) - 0.02])
-    g = body.add_geom(name="paper", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, 0.0005],
-                      pos=[0, 0, -0.0005], rgba=[0.97, 0.97, 0.94, 1], condim=3,
-                      friction=[config.paper_friction, 0.005, 0.0001])
-    g.solref = [-config.paper_stiffness, -2.0 * np.sqrt(config.paper_stiffness * 0.01)]
-    g.priority = 1  # its friction, not the pen's grip friction, acts at the tip
+    shared(spec, tip, config.paper_stiffness, config.paper_friction)
 
 
 class ShadowHand(MujocoHand):
@@ -109,7 +98,7 @@ class ShadowHand(MujocoHand):
         return self.config.paper_press
 
     def _build(self):
-        from ..markers import add_markers
+        from ..markers import add_scene_markers
         from .scene import build_spec, pen_ends
 
         fingers = self.config.fingers_only
@@ -121,13 +110,10 @@ class ShadowHand(MujocoHand):
                                           else "(wrist assisted, hand.fingers_only=false)"))
         spec = build_spec(data_json=str(path))
         if self.config.markers:
-            # the desk webcam sees the work area from the front, above the desk
-            tip, top = pen_ends(grasp.qpos, spec)
-            desk_top = float(grasp.scene.get("desk_top", 0.0))
-            add_markers(spec, "object", desk_origin=(tip[0] - 0.06, tip[1] - 0.1, desk_top),
-                        camera_pos=(tip[0] + 0.05, tip[1] - 0.3, desk_top + 0.33),
-                        camera_target=(tip[0], tip[1], desk_top + 0.05),
-                        pen_normal=(top - tip) / np.linalg.norm(top - tip))
+            # the shared placement (camera and board chosen from the scene); the marker
+            # stays on the pen's top end with the 0.5 g per geom this hand was tuned with
+            add_scene_markers(spec, grasp.qpos, grasp.ctrl, grasp.controlled,
+                              grasp.grip_poses, pen_body="object", mass=0.0005, mount="top")
         if self.config.surface == "paper":
             tip, _ = pen_ends(grasp.qpos, spec)
             add_paper(spec, tip, self.config)
