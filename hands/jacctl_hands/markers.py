@@ -127,6 +127,7 @@ def add_markers(
     thickness: float = 0.001,
     mass: float = 0.0,
     view: dict | None = None,
+    geomgroup=None,
 ) -> dict:
     """Add the desk board, the pen marker and a desk camera to ``spec``; return the geometry.
 
@@ -148,6 +149,8 @@ def add_markers(
         the pen's dynamics are those of the scene without markers. (The Shadow scene keeps
         the 0.5 g it was tuned with.)
     view: how the view was chosen (:func:`choose_view`), recorded in the geometry.
+    geomgroup: the geom groups the camera renders (:func:`camera_groups`); None: MuJoCo's
+        default (0-2).
     """
     import cv2  # noqa: F401  (fail early if OpenCV is missing)
 
@@ -224,7 +227,8 @@ def add_markers(
                                / np.linalg.norm(pen_normal)).tolist()})},
         "paper_normal": [0.0, 0.0, 1.0],
         "camera": {"name": camera_name, "width": int(width), "height": int(height),
-                   "fovy": float(fovy)},
+                   "fovy": float(fovy),
+                   **({} if geomgroup is None else {"geomgroup": [int(v) for v in geomgroup]})},
         **({} if view is None else {"view": view}),
     }
     spec.add_text(name=GEOMETRY_TEXT, data=json.dumps(geom))
@@ -336,13 +340,30 @@ def _plate_points(half: float, pad: float = 1.25) -> np.ndarray:
     return np.column_stack([pts, np.zeros(len(pts))])
 
 
-def _visible(m, d, cam, points) -> np.ndarray:
+def camera_groups(m) -> list[int]:
+    """The geom groups the desk camera renders (an ``MjvOption.geomgroup``): MuJoCo's default
+    0-2, less a group made only of colliding meshes when another of them holds visual-only
+    meshes: a model's collision copies of its visual meshes (wuji: group 2, orca-sim:
+    group 1), which double the render time and which a real camera does not see."""
+    groups = [1, 1, 1, 0, 0, 0]
+    mesh = m.geom_type == int(mujoco.mjtGeom.mjGEOM_MESH)
+    collide = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+    visual = {int(g) for g in m.geom_group[mesh & ~collide] if g <= 2}
+    for g in range(3):
+        sel = m.geom_group == g
+        if sel.any() and (mesh[sel] & collide[sel]).all() and visual - {g}:
+            groups[g] = 0
+    return groups
+
+
+def _visible(m, d, cam, points, groups=RENDERED_GROUPS) -> np.ndarray:
     """For each world point: is the straight line from ``cam`` to it free of rendered geoms?"""
     vec = np.asarray(points, float) - cam
     n = len(vec)
     dist = np.zeros(n)
     gid = np.zeros(n, np.int32)
-    mujoco.mj_multiRay(m, d, np.asarray(cam, float), vec.flatten(), RENDERED_GROUPS, 1, -1,
+    mujoco.mj_multiRay(m, d, np.asarray(cam, float), vec.flatten(),
+                       np.asarray(groups, np.uint8), 1, -1,
                        gid, dist, None, n, 10.0)
     return (dist < 0) | (dist > 1.0 - 1e-4)  # vec is not normalised: the point is at x = 1
 
@@ -431,7 +452,8 @@ def choose_view(m, configs, pen_body: int, mounts, tip_local, *,
                 height: int = 720, crop_size: int = 256, min_pen_px: float = 40.0,
                 max_view_deg: float = 65.0, frame_margin: float = 0.1, min_distance=0.15,
                 board_offsets=(0.10, 0.13, 0.16), azimuths=range(0, 360, 15),
-                elevations=(25, 35, 45, 55, 65, 75), sigma_px: float = CORNER_NOISE_PX) -> dict:
+                elevations=(25, 35, 45, 55, 65, 75), sigma_px: float = CORNER_NOISE_PX,
+                groups=RENDERED_GROUPS) -> dict:
     """The pen-marker mount, desk camera and board placement of a scene, chosen from it.
 
     ``configs``: the scene's qpos over the grip and excitation (:func:`grip_configurations`;
@@ -542,12 +564,12 @@ def choose_view(m, configs, pen_body: int, mounts, tip_local, *,
         for sig, fig, place, desk_pts in sorted(views(Rms, pms, pts, mk, ou, tip_off),
                                                 key=lambda c: c[0]):
             cam = place["camera_pos"]
-            seen = bool(_visible(m, datas[0], cam, pts[0][8:9]).all())  # the centre first
+            seen = bool(_visible(m, datas[0], cam, pts[0][8:9], groups).all())  # centre first
             for dq, p in zip(datas, pts):
-                if not seen or not _visible(m, dq, cam, p).all():
+                if not seen or not _visible(m, dq, cam, p, groups).all():
                     seen = False
                     break
-            seen = seen and bool(_visible(m, datas[0], cam, desk_pts).all())
+            seen = seen and bool(_visible(m, datas[0], cam, desk_pts, groups).all())
             res = dict(mount=label, marker_pos=np.asarray(mpos, float).round(6).tolist(),
                        marker_quat=np.asarray(mquat, float).round(9).tolist(),
                        **{k: (np.round(v, 6).tolist() if isinstance(v, np.ndarray) else v)
@@ -616,13 +638,15 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
         spec.worldbody.add_light(name="desk_light", pos=[c[0], c[1], c[2] + 1.0],
                                  dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
     normal = np.asarray(view["marker_normal"], float)
-    view = {k: v for k, v in view.items() if k not in ("has_light", "marker_normal")}
+    groups = view["geomgroup"]
+    view = {k: v for k, v in view.items() if k not in ("has_light", "marker_normal",
+                                                       "geomgroup")}
     return add_markers(spec, pen_body, tip_site=tip_site, desk_origin=view["desk_origin"],
                        desk_yaw=view["desk_yaw"], camera_pos=view["camera_pos"],
                        camera_target=view["camera_target"], pen_normal=normal,
                        pen_marker_pos=view["marker_pos"], pen_marker_quat=view["marker_quat"],
                        stem=stem, thickness=thickness, mass=mass,
-                       pen_marker_size=pen_marker_size, view=view, **kw)
+                       pen_marker_size=pen_marker_size, view=view, geomgroup=groups, **kw)
 
 
 _VIEWS: dict = {}
@@ -645,12 +669,13 @@ def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_l
     mujoco.mj_kinematics(m, d)
     desk_top = float(d.site_xpos[paper][2]) if paper >= 0 else None
     desk_half = float(min(m.geom_size[desk][:2])) if desk >= 0 else None
+    groups = camera_groups(m)
     view = choose_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
-                       desk_top=desk_top, desk_half=desk_half,
+                       desk_top=desk_top, desk_half=desk_half, groups=groups,
                        **{k: kw[k] for k in ("fovy", "width", "height") if k in kw})
     if "camera_pos" not in view:
         raise ValueError(f"no desk-camera view fits this scene: {view}")
     d.qpos[:] = qpos
     mujoco.mj_kinematics(m, d)
     normal = d.xmat[pb].reshape(3, 3) @ mat_from_quat(view["marker_quat"])[:, 2]
-    return dict(view, has_light=m.nlight > 0, marker_normal=normal.tolist())
+    return dict(view, has_light=m.nlight > 0, marker_normal=normal.tolist(), geomgroup=groups)

@@ -251,6 +251,18 @@ class WebcamSource(CameraSource):
 
 # --- MuJoCo ----------------------------------------------------------------------------
 
+def _renderer(model, height: int, width: int):
+    """A MuJoCo renderer whose frames cast no shadows: a shadow map costs 35 ms to 2 s
+    per render on llvmpipe whatever the viewport (orca-sim's two shadow-casting lights:
+    a 256 px crop in ~2.2 s with shadows, ~65 ms without), and the detector does not need
+    them. The scene itself is left as it is (videos keep its shadows)."""
+    import mujoco
+
+    r = mujoco.Renderer(model, height, width)
+    r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+    return r
+
+
 class MujocoCameraSource(CameraSource):
     """Renders camera ``camera`` of a MuJoCo hand's scene at the hand's current time.
 
@@ -258,13 +270,15 @@ class MujocoCameraSource(CameraSource):
     noise: Gaussian pixel noise, standard deviation in grey levels; blur: Gaussian blur
     sigma (px), both applied after rendering like a webcam's optics and sensor.
     gray: deliver grey images (what the detector uses; cheaper to add noise to).
-    Sites are not rendered (a real camera does not see them).
+    Sites are not rendered (a real camera does not see them); ``geomgroup``: the geom
+    groups shown (the scene's ``camera.geomgroup``; None: MuJoCo's default 0-2).
     """
 
     def __init__(self, hand, camera: str, width: int = 1280, height: int = 720,
                  noise: float = 0.0, blur: float = 0.0, rng: np.random.Generator | None = None,
-                 gray: bool = True):
+                 gray: bool = True, geomgroup=None):
         self.hand, self.camera, self.width, self.height = hand, camera, width, height
+        self.geomgroup = geomgroup
         self.noise, self.blur, self.gray = noise, blur, gray
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.renderer = self.crop_renderer = None
@@ -283,11 +297,13 @@ class MujocoCameraSource(CameraSource):
         g = model.vis.global_
         g.offwidth, g.offheight = max(g.offwidth, self.width), max(g.offheight, self.height)
         try:
-            self.renderer = mujoco.Renderer(model, self.height, self.width)
+            self.renderer = _renderer(model, self.height, self.width)
         except Exception as exc:  # noqa: BLE001  (no OpenGL: any error, one line)
             raise JacctlError(f"cannot render offscreen ({exc}); set MUJOCO_GL=egl") from None
         self.option = mujoco.MjvOption()
         self.option.sitegroup[:] = 0
+        if self.geomgroup is not None:  # the scene's choice (add_scene_markers)
+            self.option.geomgroup[:] = self.geomgroup
         self._K = fovy_intrinsics(float(model.cam_fovy[self.cam_id]), self.width, self.height)
 
     def render(self, region: tuple[int, int, int, int] | None = None) -> np.ndarray:
@@ -312,7 +328,7 @@ class MujocoCameraSource(CameraSource):
         if r is None or (r.width, r.height) != (w, h):
             if r is not None:
                 r.close()
-            self.crop_renderer = r = mujoco.Renderer(m, h, w)
+            self.crop_renderer = r = _renderer(m, h, w)
         saved = m.cam_sensorsize[i].copy(), m.cam_intrinsic[i].copy()
         f = self._K[0, 0]
         m.cam_sensorsize[i] = [w, h]  # pixel units: only ratios matter

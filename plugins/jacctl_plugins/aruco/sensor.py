@@ -195,7 +195,8 @@ class ArucoSensor(Sensor):
             self.layout, g = self._layout_mujoco(hand)
             cam = c.camera or g["camera"]["name"]
             self.source = MujocoCameraSource(hand, cam, c.width, c.height, c.noise, c.blur,
-                                             noise_rng, gray=True)
+                                             noise_rng, gray=True,
+                                             geomgroup=g["camera"].get("geomgroup"))
         else:
             self.layout = self._layout_webcam()
             self.source = WebcamSource(c.device, c.width, c.height, self.camera_rate,
