@@ -128,6 +128,7 @@ def add_markers(
     mass: float = 0.0,
     view: dict | None = None,
     geomgroup=None,
+    group: int = 1,
 ) -> dict:
     """Add the desk board, the pen marker and a desk camera to ``spec``; return the geometry.
 
@@ -150,7 +151,7 @@ def add_markers(
         the 0.5 g it was tuned with.)
     view: how the view was chosen (:func:`choose_view`), recorded in the geometry.
     geomgroup: the geom groups the camera renders (:func:`camera_groups`); None: MuJoCo's
-        default (0-2).
+        default (0-2). ``group``: the marker geoms' group (one the camera renders).
     """
     import cv2  # noqa: F401  (fail early if OpenCV is missing)
 
@@ -176,7 +177,7 @@ def add_markers(
         spec.worldbody.add_geom(
             name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
             pos=centre + [0, 0, thickness / 2], quat=board_quat, material=mat,
-            contype=0, conaffinity=0, group=1, mass=0.0,
+            contype=0, conaffinity=0, group=group, mass=0.0,
         )
         face = centre + [0, 0, thickness]
         h = desk_marker_size / 2
@@ -198,13 +199,13 @@ def add_markers(
     body.add_geom(
         name="aruco_pen", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
         pos=pm_pos - Rm[:, 2] * thickness / 2, quat=pm_quat, material=mat,
-        contype=0, conaffinity=0, group=1, mass=float(mass),
+        contype=0, conaffinity=0, group=group, mass=float(mass),
     )
     if stem > 0:
         body.add_geom(
             name="aruco_pen_stem", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[0.002, stem / 2, 0], pos=pm_pos - Rm[:, 2] * (thickness + stem / 2),
-            quat=pm_quat, rgba=[0.2, 0.2, 0.2, 1], contype=0, conaffinity=0, group=1,
+            quat=pm_quat, rgba=[0.2, 0.2, 0.2, 1], contype=0, conaffinity=0, group=group,
             mass=float(mass),
         )
     tip_offset = Rm.T @ (tip_local - pm_pos)  # tip in the marker frame
@@ -646,7 +647,8 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
                        camera_target=view["camera_target"], pen_normal=normal,
                        pen_marker_pos=view["marker_pos"], pen_marker_quat=view["marker_quat"],
                        stem=stem, thickness=thickness, mass=mass,
-                       pen_marker_size=pen_marker_size, view=view, geomgroup=groups, **kw)
+                       pen_marker_size=pen_marker_size, view=view, geomgroup=groups,
+                       group=1 if groups[1] else groups.index(1), **kw)
 
 
 _VIEWS: dict = {}
