@@ -320,7 +320,6 @@ class MujocoCameraSource(CameraSource):
             self.renderer.update_scene(self.hand.data, camera=self.cam_id,
                                        scene_option=self.option)
             return self.renderer.render()
-        import mujoco
 
         x0, y0, w, h = (int(v) for v in region)
         m, i = self.hand.model, self.cam_id
