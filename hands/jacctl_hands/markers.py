@@ -288,17 +288,20 @@ def _kabsch(P, Q):
     return R, cq - R @ cp
 
 
-def grip_configurations(m, qpos, ctrl, ids, poses) -> list[np.ndarray]:
+def grip_configurations(m, qpos, ctrl, ids, poses, pen_body: int | None = None
+                        ) -> list[np.ndarray]:
     """The scene's configurations over the excitation: the keyframe ``qpos``, then for the
     grip commands ``ctrl[ids]`` and each of ``poses`` (and the midpoints of the sweep
     between them) the hand at rest on those commands, with the pen carried rigidly by the
     points where it touches the hand in the keyframe (a least-squares rigid motion of
-    those contact points; with fewer than three, the pen stays where it is)."""
+    those contact points; with fewer than three, the pen stays where it is). ``pen_body``:
+    the pen's body (its free joint); None: the body of the model's first free joint."""
     d = mujoco.MjData(m)
     d.qpos[:] = qpos
     d.ctrl[:] = ctrl
     mujoco.mj_forward(m, d)
-    pen_jnt = [j for j in range(m.njnt) if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
+    pen_jnt = [j for j in range(m.njnt) if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)
+               and (pen_body is None or int(m.jnt_bodyid[j]) == pen_body)]
     contacts = []  # (hand body, point in that body's frame)
     if pen_jnt:
         pen = int(m.jnt_bodyid[pen_jnt[0]])
@@ -660,7 +663,7 @@ def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_l
     m = spec.compile()
     pb = m.body(pen_body).id
     ids = [m.actuator(n).id for n in controlled]
-    configs = grip_configurations(m, qpos, ctrl, ids, grip_poses)
+    configs = grip_configurations(m, qpos, ctrl, ids, grip_poses, pb)
     mounts = pen_marker_mounts(body, tip_local, grip_span(m, qpos, pb), stem, thickness,
                                pen_marker_size)
     if mount == "top":
