@@ -148,8 +148,9 @@ class ArucoSensor(Sensor):
     def _layout_mujoco(self, hand):
         g = model_geometry(hand.model)
         if g is None:
-            raise JacctlError("this scene has no ArUco markers: build it with "
-                              "jacctl_hands.markers.add_markers (or use sensor ground-truth)")
+            raise JacctlError("this scene has no ArUco markers: set hand.markers=true, or "
+                              "build it with jacctl_hands.markers.add_scene_markers (or use "
+                              "sensor ground-truth)")
         return Layout.from_geometry(g), g
 
     def _layout_webcam(self):
