@@ -149,8 +149,9 @@ class ArucoSensor(Sensor):
     def _layout_mujoco(self, hand):
         g = model_geometry(hand.model)
         if g is None:
-            raise JacctlError("this scene has no ArUco markers: build it with "
-                              "jacctl_hands.markers.add_markers (or use sensor ground-truth)")
+            raise JacctlError("this scene has no ArUco markers: set hand.markers=true, or "
+                              "build it with jacctl_hands.markers.add_scene_markers (or use "
+                              "sensor ground-truth)")
         return Layout.from_geometry(g), g
 
     def _layout_webcam(self):
@@ -196,7 +197,8 @@ class ArucoSensor(Sensor):
             self.layout, g = self._layout_mujoco(hand)
             cam = c.camera or g["camera"]["name"]
             self.source = MujocoCameraSource(hand, cam, c.width, c.height, c.noise, c.blur,
-                                             noise_rng, gray=True)
+                                             noise_rng, gray=True,
+                                             geomgroup=g["camera"].get("geomgroup"))
         else:
             self.layout = self._layout_webcam()
             self.source = WebcamSource(c.device, c.width, c.height, self.camera_rate,

@@ -14,6 +14,11 @@ and records the geometry the sensor needs in the model itself, as the custom tex
 desk marker corners in the paper frame (= the world frame in simulation),
 the pen-marker-to-tip offset (marker frame), the camera name and render size.
 
+Where they go in a hand's writing scene is chosen from the scene itself: the scene
+builders call :func:`add_scene_markers` (:mod:`.scene`), which poses the scene over the
+grip and excitation (:mod:`.poses`) and picks the pen-marker mount, the camera and the
+board (:mod:`.view`; docs/perception.md, "Simulated scenes").
+
 Textures are generated from ``cv2.aruco`` dictionary images at build time and
 passed to MuJoCo as raw pixel data (no image files). Marker frame convention
 (OpenCV's): origin at the centre of the printed face, x to the right of the
@@ -28,7 +33,7 @@ import json
 import mujoco
 import numpy as np
 
-from .rotations import mat_from_quat, quat_from_xyaxes
+from ..rotations import mat_from_quat, quat_from_xyaxes
 
 GEOMETRY_TEXT = "aruco_markers"
 DICTIONARY = "DICT_4X4_50"
@@ -84,6 +89,23 @@ def _add_texture_material(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> st
     return mat.name
 
 
+def pen_marker_default(body, tip_local, stem: float = 0.01, thickness: float = 0.001):
+    """The pen marker's printed-face centre and orientation in the pen body frame: a plate
+    ``stem`` m beyond the pen's top end (the body's +z end of its first capsule/cylinder
+    geom, opposite the tip), facing along the pen axis."""
+    top = None
+    for g in body.geoms:
+        if int(g.type) in (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
+            half_len = float(g.size[1]) + (float(g.size[0])
+                                           if int(g.type) == int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+                                           else 0.0)
+            top = np.asarray(g.pos, float) + np.array([0, 0, half_len])
+            break
+    if top is None:
+        top = -np.asarray(tip_local, float)
+    return top + np.array([0.0, 0.0, stem + thickness]), np.array([1.0, 0.0, 0.0, 0.0])
+
+
 def add_markers(
     spec: mujoco.MjSpec,
     pen_body: str,
@@ -108,6 +130,10 @@ def add_markers(
     width: int = 1280,
     height: int = 720,
     thickness: float = 0.001,
+    mass: float = 0.0,
+    view: dict | None = None,
+    geomgroup=None,
+    group: int = 1,
 ) -> dict:
     """Add the desk board, the pen marker and a desk camera to ``spec``; return the geometry.
 
@@ -125,6 +151,12 @@ def add_markers(
     camera_pos, camera_target: world position of the webcam and the point it looks at;
         ``fovy`` (deg) and ``width`` x ``height`` the render the sensor should ask for
         (the offscreen buffer is enlarged to fit).
+    mass: mass of each pen-marker geom (kg). Default 0: visual only (no contacts either),
+        the pen's dynamics are those of the scene without markers. (The Shadow scene keeps
+        the 0.5 g it was tuned with.)
+    view: how the view was chosen (:func:`choose_view`), recorded in the geometry.
+    geomgroup: the geom groups the camera renders (:func:`camera_groups`); None: MuJoCo's
+        default (0-2). ``group``: the marker geoms' group (one the camera renders).
     """
     import cv2  # noqa: F401  (fail early if OpenCV is missing)
 
@@ -150,7 +182,7 @@ def add_markers(
         spec.worldbody.add_geom(
             name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
             pos=centre + [0, 0, thickness / 2], quat=board_quat, material=mat,
-            contype=0, conaffinity=0, group=1, mass=0.0,
+            contype=0, conaffinity=0, group=group, mass=0.0,
         )
         face = centre + [0, 0, thickness]
         h = desk_marker_size / 2
@@ -161,21 +193,9 @@ def add_markers(
 
     # --- pen marker -------------------------------------------------------------------
     if pen_marker_pos is None or pen_marker_quat is None:
-        top = None
-        for g in body.geoms:
-            if int(g.type) in (int(mujoco.mjtGeom.mjGEOM_CAPSULE),
-                               int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
-                half_len = float(g.size[1]) + (float(g.size[0])
-                                               if int(g.type) == int(mujoco.mjtGeom.mjGEOM_CAPSULE)
-                                               else 0.0)
-                top = np.asarray(g.pos, float) + np.array([0, 0, half_len])
-                break
-        if top is None:
-            top = -tip_local
-        if pen_marker_pos is None:
-            pen_marker_pos = top + np.array([0.0, 0.0, stem + thickness])
-        if pen_marker_quat is None:
-            pen_marker_quat = np.array([1.0, 0.0, 0.0, 0.0])
+        pos, quat = pen_marker_default(body, tip_local, stem, thickness)
+        pen_marker_pos = pos if pen_marker_pos is None else pen_marker_pos
+        pen_marker_quat = quat if pen_marker_quat is None else pen_marker_quat
     pm_pos = np.asarray(pen_marker_pos, float)
     pm_quat = np.asarray(pen_marker_quat, float)
     Rm = mat_from_quat(pm_quat)
@@ -184,14 +204,14 @@ def add_markers(
     body.add_geom(
         name="aruco_pen", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, thickness / 2],
         pos=pm_pos - Rm[:, 2] * thickness / 2, quat=pm_quat, material=mat,
-        contype=0, conaffinity=0, group=1, mass=0.0005,
+        contype=0, conaffinity=0, group=group, mass=float(mass),
     )
     if stem > 0:
         body.add_geom(
             name="aruco_pen_stem", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[0.002, stem / 2, 0], pos=pm_pos - Rm[:, 2] * (thickness + stem / 2),
-            quat=pm_quat, rgba=[0.2, 0.2, 0.2, 1], contype=0, conaffinity=0, group=1,
-            mass=0.0005,
+            quat=pm_quat, rgba=[0.2, 0.2, 0.2, 1], contype=0, conaffinity=0, group=group,
+            mass=float(mass),
         )
     tip_offset = Rm.T @ (tip_local - pm_pos)  # tip in the marker frame
 
@@ -213,7 +233,9 @@ def add_markers(
                                / np.linalg.norm(pen_normal)).tolist()})},
         "paper_normal": [0.0, 0.0, 1.0],
         "camera": {"name": camera_name, "width": int(width), "height": int(height),
-                   "fovy": float(fovy)},
+                   "fovy": float(fovy),
+                   **({} if geomgroup is None else {"geomgroup": [int(v) for v in geomgroup]})},
+        **({} if view is None else {"view": view}),
     }
     spec.add_text(name=GEOMETRY_TEXT, data=json.dumps(geom))
     return geom
@@ -227,3 +249,14 @@ def geometry(model: mujoco.MjModel) -> dict | None:
     adr, size = int(model.text_adr[i]), int(model.text_size[i])
     raw = bytes(model.text_data[adr: adr + size]).split(b"\0", 1)[0]
     return json.loads(raw.decode())
+
+
+from .poses import grip_configurations, grip_span  # noqa: E402
+from .scene import add_scene_markers  # noqa: E402
+from .view import (CORNER_NOISE_PX, camera_groups, choose_view, pen_marker_mounts,  # noqa: E402
+                   tip_sigma)
+
+__all__ = ["CORNER_NOISE_PX", "DESK_IDS", "DICTIONARY", "GEOMETRY_TEXT", "MARGIN", "PEN_ID",
+           "add_markers", "add_scene_markers", "camera_groups", "choose_view", "geometry",
+           "grip_configurations", "grip_span", "look_at", "marker_image", "pen_marker_default",
+           "pen_marker_mounts", "tip_sigma"]
