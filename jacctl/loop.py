@@ -274,7 +274,7 @@ class Loop:
         clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
-        meter = self.meter = TimingMeter(sensor.period, pair_s=cfg.pair_s)
+        meter = self.meter = TimingMeter(sensor.period)  # its pair_s is set with the excitation
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_e = None
         chain: deque[tuple[float, np.ndarray]] = deque()  # recent (t, x) with usable intervals
