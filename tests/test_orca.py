@@ -291,10 +291,14 @@ def test_a_run_ends_holding_the_pen(home, torque, ending):
 def test_ctrl_c_in_the_caller_holds_the_hand(home):
     """Interrupted mid-motion, the caller stops commanding: the watchdog holds."""
     hand, info, rec = open_mock(home, stream_hz=200, max_rate=0.5, watchdog_s=0.1)
+    # interrupt_main does nothing while SIGINT is ignored, as it is in a job started in the
+    # background by a non-interactive shell: handle it as an interactive Python does
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         threading.Timer(0.1, _thread.interrupt_main).start()
         with pytest.raises(KeyboardInterrupt):
-            while True:  # a control loop heading for the far end of the range
+            deadline = time.monotonic() + 10.0  # fails, rather than hangs, if none comes
+            while time.monotonic() < deadline:  # a control loop heading for the far end
                 hand.command(info.lower)
                 time.sleep(0.02)
         t_int = time.perf_counter()
@@ -303,6 +307,7 @@ def test_ctrl_c_in_the_caller_holds_the_hand(home):
         assert len(frozen) > 10 and np.ptp(frozen, axis=0).max() < 1e-9
         assert np.all(frozen[-1] > np.degrees(info.lower) + 5)
     finally:
+        signal.signal(signal.SIGINT, old)
         hand.close()
 
 
@@ -408,7 +413,9 @@ def test_check_ctrl_c_holds_closes_and_exits_1(home):
     proc = subprocess.Popen(
         [sys.executable, "-m", "jacctl.check", "--hand", "orca", "--mock",
          "--set", "hand.max_rate=0.05"],  # slow: a joint takes a second to move
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a child of a background job inherits SIGINT ignored: give it the default back
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         header = proc.stdout.readline()
         assert header.startswith("jacctl check: hand=orca (mock)")
