@@ -274,7 +274,7 @@ class Loop:
         clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
-        meter = self.meter = TimingMeter(sensor.period)  # its pair_s is set with the excitation
+        meter = self.meter = TimingMeter(sensor.period)  # meter.pair_s set with the excitation
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_e = None
         chain: deque[tuple[float, np.ndarray]] = deque()  # recent (t, x) with usable intervals
@@ -321,7 +321,7 @@ class Loop:
                 tell_timing(est, meter)
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
-            pair_ok = pair_ok and bool(chain) and bool(np.all(np.isfinite(prev_e)))
+            pair_ok = pair_ok and bool(chain)  # chain holds only finite x_e: prev_e among them
             if pair_ok and tau > t_excite and not frozen:
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)

@@ -73,9 +73,9 @@ class TimingMeter:
     ``s = 1.4826 median(|res| / sqrt(1 + a^2 + b^2))`` over all axes (robust to outliers).
     """
 
-    def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0,
-                 pair_s: float = 0.0):
-        self.nominal, self.jump, self.pair_s = period, jump_periods * period, pair_s
+    def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0):
+        self.nominal, self.jump = period, jump_periods * period
+        self.pair_s = 0.0  # the span pairs aim at, once the loop has chosen it
         self.intervals: deque[float] = deque(maxlen=keep)
         self.ages: deque[float] = deque(maxlen=keep)
         self.residuals: deque[float] = deque(maxlen=3 * keep)

@@ -379,10 +379,9 @@ class ArucoSensor(Sensor):
             return Measurement(t=t, x=np.full(3, np.nan), valid=False, truth=truth)
         seen = status in ("init", "accepted", "resync")
         raw = np.asarray(z, float) if seen else np.full(3, np.nan)  # the gated measurement
-        if c.smooth:  # control on the filtered tip, estimation on the raw one
-            return Measurement(t=t, x=self.filter.position, valid=True, truth=truth, raw=raw)
-        return Measurement(t=t, x=raw if seen else self.filter.position, valid=True,
-                           truth=truth, raw=raw if not seen else None)
+        x = self.filter.position if c.smooth or not seen else raw
+        # estimation learns from raw (NaN: none this frame); when x is raw it serves both
+        return Measurement(t=t, x=x, valid=True, truth=truth, raw=None if x is raw else raw)
 
     def summary(self) -> dict:
         return self.stats() if hasattr(self, "times") else {}
