@@ -10,6 +10,7 @@ MOVING = np.array([1.0])  # a measured joint velocity well above the gate
 
 
 def make(**kw):
+    kw.setdefault("adapt_delays", 0.0)  # the paper's update unless a test limits the step
     est = RLSEstimator(RLSEstimator.Config(**kw))
     return est
 
@@ -103,3 +104,35 @@ def test_noisier_sensor_moves_J_less_per_update():
 def test_floor_above_init_is_refused():
     with pytest.raises(ConfigError, match="p_floor"):
         make(p_floor=0.2, p_init=0.1)
+
+
+
+def test_one_step_absorbs_at_most_its_share_of_the_innovation():
+    from jacctl import Timing
+
+    # 15 Hz, one frame late: delay 2 periods; J takes >= 5 delays = 10 updates, so one step
+    # takes at most 1/10 of the innovation, however sure of itself the sensor is
+    est = make(r=1e-9, p_init=1.0, p_floor=0.01, forgetting=1.0, gate=0.0, adapt_delays=5)
+    est.reset(1, 2)
+    est.set_timing(Timing(period=1 / 15, age=1 / 15, age_p95=1 / 15))
+    assert est.step_max == pytest.approx(0.1)
+    qdot = np.array([1.0, 0.5])
+    est.update(qdot, np.array([1.0]), MOVING)
+    assert (est.J @ qdot)[0] == pytest.approx(0.1)  # plain RLS: 1.25 / (1.25 + 1e-9)
+    uncapped = make(r=1e-9, p_init=1.0, p_floor=0.01, forgetting=1.0, gate=0.0, adapt_delays=0)
+    uncapped.reset(1, 2)
+    uncapped.set_timing(Timing(period=1 / 15, age=1 / 15, age_p95=1 / 15))
+    uncapped.update(qdot, np.array([1.0]), MOVING)
+    assert (uncapped.J @ qdot)[0] == pytest.approx(1.0)
+
+
+def test_the_limit_leaves_a_step_that_is_already_small_alone():
+    from jacctl import Timing
+
+    # 50 Hz, no latency: at most 1/5; r = 4 h makes the step 1/5 exactly, r = 9 h 1/10
+    for r, share in ((4.0, 0.2), (9.0, 0.1)):
+        est = make(r=r, p_init=1.0, p_floor=0.01, forgetting=1.0, gate=0.0, adapt_delays=5)
+        est.reset(1, 1)
+        est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0))
+        est.update(np.array([1.0]), np.array([1.0]), MOVING)
+        assert float(est.J[0, 0]) == pytest.approx(share)

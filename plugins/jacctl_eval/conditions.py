@@ -37,6 +37,8 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("15hz-1f", "15 Hz, 1 frame late", {"sensor": {"rate": 15.0, "latency": 1 / 15}}),
     Condition("15hz-1f-nopred", "15 Hz, 1 frame late, no prediction",
               {"sensor": {"rate": 15.0, "latency": 1 / 15}, "run": {"predict": False}}),
+    Condition("15hz-1f-nolimit", "15 Hz, 1 frame late, rls step not limited by the delay",
+              {"sensor": {"rate": 15.0, "latency": 1 / 15}, "estimator": {"adapt_delays": 0.0}}),
     Condition("15hz-2f", "15 Hz, 2 frames late", {"sensor": {"rate": 15.0, "latency": 2 / 15}}),
     Condition("15hz-2f-nopred", "15 Hz, 2 frames late, no prediction",
               {"sensor": {"rate": 15.0, "latency": 2 / 15}, "run": {"predict": False}}),

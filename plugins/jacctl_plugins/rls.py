@@ -3,7 +3,8 @@
 With P = diag(p), p initialised to p_init * 1 and J to zero, each gated step::
 
     p <- p / lambda                                         (forgetting)
-    s  = p^T (qdot ⊙ qdot) + r                              (ONE scalar)
+    h  = p^T (qdot ⊙ qdot)
+    s  = max(h + r, h / step_max)                           (ONE scalar; step_max below)
     J <- J + (xdot - J qdot) (p ⊙ qdot)^T / s
     p <- p ⊙ (1 - p ⊙ qdot ⊙ qdot / s)
     p <- clip(p, p_floor, p_init)
@@ -26,6 +27,19 @@ retuning: 2e-6 (m/s)^2 at 50 Hz and 20 um (S = T), 1.5e-6 at 15 Hz two frames la
 tells it when the excitation starts (measured over the settle) and refines it when
 tracking starts. Below ``noise_floor`` the sensor counts as that noisy (a noise-free
 simulated sensor would otherwise make every step jump to the newest sample).
+
+**J adapts slower than the loop it feeds.** The step takes ``h / s`` of the innovation
+(``h = p^T (qdot ⊙ qdot)``); a sure J and a quiet sensor would let it take nearly all of it
+every update, so that J follows, within a loop delay, whatever the plant does that no J
+explains (a servo's lag, a grip's give) and the controller, acting through that J, feeds it
+back: at 15 Hz, one frame late, with 20 um noise (r 9e-8) orca-sim took 1/4-1/2 of each
+innovation and diverged 50-85 s into tracking on 3 seeds of 3. So one step takes at most
+``step_max = T / (adapt_delays D)`` of it (T the capture interval, D the loop delay period +
+age, from the same :class:`jacctl.Timing`): J takes at least ``adapt_delays`` (5) delays to
+absorb an innovation, the separation of time scales an adaptive loop needs, and the limit
+follows the measured delay as the controller's gains do. ``s = max(h + r, h / step_max)``:
+1/5 at 50 Hz with no latency, 1/10 at 15 Hz one frame late, 1/15 two frames late; where r
+already keeps the step smaller (the noisier sensors) it changes nothing.
 """
 
 from __future__ import annotations
@@ -51,6 +65,9 @@ class RLSEstimator(Estimator):
                                    "(0, inf)")
         forgetting: float = param(0.999, "forgetting factor lambda", "(0, 1]")
         gate: float = param(1e-3, "min of max|qdot_meas| for an update (rad/s)", "[0, inf)")
+        adapt_delays: float = param(5.0, "loop delays (period + age) J takes at least to absorb "
+                                    "an innovation, so that it adapts slower than the control "
+                                    "loop it feeds; 0 = no limit", "[0, inf)")
 
     def __init__(self, config: Config = Config()):
         if config.p_floor > config.p_init:
@@ -60,8 +77,9 @@ class RLSEstimator(Estimator):
         self.config = config
         self._J = np.zeros((0, 0))
         self.p = np.zeros(0)
-        # before the loop has measured the sensor: the noise floor at a 50 Hz sensor
+        # before the loop has measured the sensor: the noise floor at a 50 Hz sensor, no latency
         self.r = config.r or 2.0 * (config.noise_floor * 50.0) ** 2
+        self.step_max = 1.0 / config.adapt_delays if config.adapt_delays > 1.0 else 1.0
 
     def set_timing(self, timing: Timing) -> None:
         """r from the measured tip noise and capture interval (unless ``r`` is set)."""
@@ -69,6 +87,8 @@ class RLSEstimator(Estimator):
         if not c.r:
             s = max(timing.noise, c.noise_floor)
             self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
+        if c.adapt_delays:
+            self.step_max = min(1.0, timing.period / (c.adapt_delays * timing.delay))
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
@@ -80,7 +100,8 @@ class RLSEstimator(Estimator):
             return False
         p = self.p / c.forgetting
         pq = p * qdot
-        s = pq @ qdot + self.r
+        h = pq @ qdot  # J's own uncertainty along qdot, per axis
+        s = max(h + self.r, h / self.step_max)  # the step takes at most step_max of e
         self._J += np.outer(xdot - self._J @ qdot, pq) / s
         self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), c.p_floor), c.p_init)
         return True
