@@ -32,6 +32,10 @@ CONDITIONS = {
     "30hz": ("30 Hz, 33 ms (1 frame), 50 um", dict(rate=30, latency=0.033, noise=5e-5)),
     "15hz": ("15 Hz, 67 ms (1 frame), 20 um (README)", dict(rate=15, latency=0.067)),
     "slow": ("10 Hz, 200 ms (2 frames), 50 um", dict(rate=10, latency=0.2, noise=5e-5)),
+    "drops": ("15 Hz, 67 ms, 50 um, 5 % frames lost",
+              dict(rate=15, latency=0.067, noise=5e-5, dropouts=0.05)),
+    "outliers": ("15 Hz, 67 ms, 50 um, 1 % frames 5 mm off",
+                 dict(rate=15, latency=0.067, noise=5e-5, outliers=0.01, outlier_size=0.005)),
 }
 
 
