@@ -61,7 +61,8 @@ def main() -> None:
                 s = r.summary
                 rec = {"hand": hand, "condition": cond, "seed": seed, "status": s["status"],
                        "reason": s["reason"], "metrics": s["metrics"],
-                       "timing": {k: v for k, v in s["sensor_stats"].items() if "_s" in k},
+                       "timing": {k: v for k, v in s["sensor_stats"].items()
+                                  if "_s" in k or k == "frames_rejected"},
                        "wall_s": s["wall_s"]}
                 results.setdefault((hand, cond), []).append(rec)
                 print(json.dumps(rec), flush=True)

@@ -5,6 +5,8 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     m = sensor.read()                          # blocks; m.t is the capture time
     x_e = m.raw if given else m.x              # J and the noise are learned from x_e
     age = now() - m.t                          # how old the measurement is
+    if tracking and |x_e - x_prev - J dq| > 10 recent medians:  # an outlier (never 2 in a row)
+        x_e, x = x_prev + J dq                 # not data; control on the prediction
     q, qdot = hand.read()
     t_a, x_a = the capture ~run.pair_s before m.t # the pair's start (at least the previous)
     dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
@@ -63,7 +65,7 @@ from .errors import JacctlError
 from .excitation import CatmullRomSweep
 from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, SimulatedHand, Task
 from .limits import UnsafeCommand, apply_limits, default_limits
-from .timing import CommandHistory, TimingMeter
+from .timing import CommandHistory, OutlierGate, TimingMeter
 
 
 
@@ -107,6 +109,10 @@ class RunConfig:
                           "capture with the one about this much older (at least the previous "
                           "one); -1 = the measured loop delay (period + age), 0 = consecutive "
                           "captures", "[-1, 2]")
+    outlier_gate: float = param(10.0, "while tracking, a frame further than this many recent "
+                                "medians from where the last frame and the commands since put "
+                                "it is replaced by that prediction (never two in a row); 0 = off",
+                                "[0, inf)")
     predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
                                 "and the commands sent since its capture")
     freeze_after: float = param(
@@ -188,6 +194,7 @@ class Loop:
         self.outcome = Outcome()
         self.limits: list = []
         self.meter: TimingMeter | None = None  # the run's measured timing, made in _run
+        self.gate: OutlierGate | None = None  # the run's outlier gate, made in _run
         self._checked: float | None = None  # the sensor period, once check() passed
 
     def guard(self, q_next: np.ndarray, q_cmd: np.ndarray, dt: float) -> np.ndarray:
@@ -257,6 +264,8 @@ class Loop:
             raise
         finally:
             out.timing = self.meter.summary() if self.meter is not None else {}
+            if self.gate is not None:
+                out.timing["frames_rejected"] = self.gate.rejected
             hand.hold()
             self.sensor.close()
             hand.close()
@@ -275,8 +284,9 @@ class Loop:
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
         meter = self.meter = TimingMeter(sensor.period)  # meter.pair_s set with the excitation
+        gate = self.gate = OutlierGate(cfg.outlier_gate)
         dq_prev = np.zeros(info.n)
-        t0 = prev_t = prev_e = None
+        t0 = prev_t = prev_e = prev_x = None
         chain: deque[tuple[float, np.ndarray]] = deque()  # recent (t, x) with usable intervals
         pair_s = 0.0  # what a pair spans, set when the excitation starts (run.pair_s)
         x_ref, misses, bad_s = np.full(3, np.nan), 0, 0.0
@@ -308,6 +318,14 @@ class Loop:
                 continue
             misses = 0
             x = np.asarray(m.x, float)
+            outlier = False
+            if tracking and pair_ok:  # where the last frame and the commands since put the tip
+                asked = est.J @ history.moved(prev_t, m.t)
+                if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
+                    outlier, pair_ok = True, False  # not data; control on the prediction
+                    x_e, x = prev_e.copy(), prev_x.copy()
+                    x_e[axes] += asked
+                    x[axes] += asked
             if t0 is None:
                 t0 = prev_t = m.t
                 prev_e = x_e
@@ -363,7 +381,7 @@ class Loop:
             dq_prev, q_cmd = q_new - q_cmd, q_new
             hand.command(q_cmd)
             history.add(clock(), q_cmd)
-            if np.all(np.isfinite(x_e)):
+            if np.all(np.isfinite(x_e)) and not outlier:
                 chain.append((m.t, x_e))
             while len(chain) > 1 and m.t - chain[1][0] >= pair_s:
                 chain.popleft()  # keeps the newest capture at least pair_s old
@@ -382,7 +400,7 @@ class Loop:
             err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if tracked else 0.0
             if self.progress:
                 self.progress(tau, self.total_s, PHASES[phase], err_mm)
-            prev_t, prev_e = m.t, x_e
+            prev_t, prev_e, prev_x = m.t, x_e, x
 
             if not hand.pen_held():
                 out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"

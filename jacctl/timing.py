@@ -142,3 +142,32 @@ class TimingMeter:
             "timestamps_backwards": self.backwards,
             "timestamp_jumps": self.jumps,
         }
+
+
+class OutlierGate:
+    """Tells a frame that disagrees with the commands by far more than recent frames did.
+
+    ``d`` is how far a frame's tip is from where the last accepted frame and the commands
+    executed since, through J, put it: ``|x_k - x_a - J (q_eff(t_k) - q_eff(t_a))|``. A frame
+    whose ``d`` exceeds ``k`` times the median ``d`` of the last ``keep`` accepted frames (once
+    there are ``least`` of them) is an outlier; after ``resync`` of them in a row the next
+    frame is accepted whatever it says (the tip did move: a push, a slip), so a real jump
+    costs ``resync`` frames. The median follows the noise and the model error the loop lives
+    with, so ``k`` needs no value per sensor: Gaussian noise exceeds 10 medians with
+    probability ~1e-20 (3 axes).
+    """
+
+    def __init__(self, k: float, keep: int = 150, least: int = 30, resync: int = 1):
+        self.k, self.least, self.resync = k, least, resync
+        self.d: deque[float] = deque(maxlen=keep)
+        self.in_row = self.rejected = 0
+
+    def accept(self, d: float) -> bool:
+        if (self.k and len(self.d) >= self.least and self.in_row < self.resync
+                and d > self.k * float(np.median(self.d))):
+            self.in_row += 1
+            self.rejected += 1
+            return False
+        self.in_row = 0
+        self.d.append(d)
+        return True

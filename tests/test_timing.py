@@ -155,3 +155,51 @@ def test_meter_measures_the_tip_noise_not_the_motion():
             meter.tip(tk, xk, consecutive=k != 1500)  # one break in the chain
         assert meter.noise == pytest.approx(noise, rel=0.05, abs=1e-7)
         assert meter.timing().noise == meter.noise
+
+
+def test_gate_rejects_a_frame_far_from_the_prediction_and_resyncs_on_the_next():
+    from jacctl.timing import OutlierGate
+
+    gate = OutlierGate(k=10.0)
+    rng = np.random.default_rng(0)
+    assert all(gate.accept(d) for d in np.abs(rng.normal(0.0, 1e-4, 40)))
+    assert not gate.accept(5e-3)  # 50 noise medians off: an outlier
+    assert gate.accept(5e-3)  # a second in a row: the tip did move, accept (resync)
+    assert not gate.accept(5e-3)  # ... and the next jump is judged afresh
+    assert gate.accept(1e-4) and gate.rejected == 2
+    patient = OutlierGate(k=10.0, resync=2)
+    assert all(patient.accept(1e-4) for _ in range(40))
+    assert [patient.accept(5e-3) for _ in range(3)] == [False, False, True]
+    off = OutlierGate(k=0.0)
+    assert all(off.accept(d) for d in [1e-4] * 40 + [1.0, 1.0, 1.0])
+
+
+def _tracked_error(outliers: float, outlier_gate: float = 10.0):
+    """Mean tip error while tracking a circle on the linear plant at 15 Hz, one frame late,
+    50 um noise, with a fraction of frames 5 mm off."""
+    J = np.random.default_rng(5).normal(0.0, 0.05, (3, N))
+    sensor = GroundTruthSensor(GroundTruthSensor.Config(
+        rate=15.0, latency=1 / 15, noise=5e-5, outliers=outliers, outlier_size=0.005))
+    run = RunConfig(seed=2, settle_s=1.0, sweep_s=6.0, excite_settle_s=1.0, duration=40.0,
+                    outlier_gate=outlier_gate)
+    err = []
+
+    def on_step(s):
+        if s.phase == 2:
+            err.append(np.linalg.norm(s.x_true - s.x_ref))
+
+    est = RLSEstimator(RLSEstimator.Config(p_init=3e-3, p_floor=3e-4))  # J ~ 0.05 m/rad
+    out = Loop(PlantHand(J), sensor, est, DampedPinvController(), CircleTask(), run,
+               on_step=on_step).run()
+    return float(np.mean(err)), out
+
+
+def test_gate_keeps_gross_outliers_out_of_control_and_estimation():
+    clean, _ = _tracked_error(0.0)
+    gated, out = _tracked_error(0.03)  # 3 % of the frames 5 mm off
+    assert out.status == "completed"
+    assert 0.5 * 0.03 * 40 * 15 < out.timing["frames_rejected"] < 2 * 0.03 * 40 * 15
+    assert gated < 1.6 * clean
+    ungated, off = _tracked_error(0.03, outlier_gate=0.0)
+    assert off.timing["frames_rejected"] == 0
+    assert off.status == "diverged" or ungated > 2 * gated  # what the outliers do unguarded
