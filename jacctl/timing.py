@@ -153,8 +153,8 @@ class OutlierGate:
     there are ``least`` of them) is an outlier; after ``resync`` of them in a row the next
     frame is accepted whatever it says (the tip did move: a push, a slip), so a real jump
     costs ``resync`` frames. The median follows the noise and the model error the loop lives
-    with, so ``k`` needs no value per sensor: Gaussian noise exceeds 10 medians with
-    probability ~1e-20 (3 axes).
+    with, so ``k`` needs no value per sensor: the norm of Gaussian noise exceeds 10 of its
+    medians with probability 1e-30 (2 axes) to 5e-51 (3 axes).
     """
 
     def __init__(self, k: float, keep: int = 150, least: int = 30, resync: int = 1):
