@@ -163,6 +163,8 @@ class OutlierGate:
         self.in_row = self.rejected = 0
 
     def accept(self, d: float) -> bool:
+        if not np.isfinite(d):  # no frame to judge against (a tracker that saw nothing)
+            return True
         if (self.k and len(self.d) >= self.least and self.in_row < self.resync
                 and d > self.k * float(np.median(self.d))):
             self.in_row += 1

@@ -167,6 +167,8 @@ def test_gate_rejects_a_frame_far_from_the_prediction_and_resyncs_on_the_next():
     assert gate.accept(5e-3)  # a second in a row: the tip did move, accept (resync)
     assert not gate.accept(5e-3)  # ... and the next jump is judged afresh
     assert gate.accept(1e-4) and gate.rejected == 2
+    assert gate.accept(float("nan"))  # nothing to judge (the last frame saw no tag) ...
+    assert not gate.accept(5e-3)  # ... and it does not blind the gate
     patient = OutlierGate(k=10.0, resync=2)
     assert all(patient.accept(1e-4) for _ in range(40))
     assert [patient.accept(5e-3) for _ in range(3)] == [False, False, True]
