@@ -79,7 +79,7 @@ class RLSEstimator(Estimator):
         self.p = np.zeros(0)
         # before the loop has measured the sensor: the noise floor at a 50 Hz sensor, no latency
         self.r = config.r or 2.0 * (config.noise_floor * 50.0) ** 2
-        self.step_max = 1.0 / config.adapt_delays if config.adapt_delays > 1.0 else 1.0
+        self.step_max = self._step_max(period=1.0, delay=1.0)
 
     def set_timing(self, timing: Timing) -> None:
         """r from the measured tip noise and capture interval (unless ``r`` is set)."""
@@ -87,8 +87,12 @@ class RLSEstimator(Estimator):
         if not c.r:
             s = max(timing.noise, c.noise_floor)
             self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
-        if c.adapt_delays:
-            self.step_max = min(1.0, timing.period / (c.adapt_delays * timing.delay))
+        self.step_max = self._step_max(timing.period, timing.delay)
+
+    def _step_max(self, period: float, delay: float) -> float:
+        """The largest share of an innovation one step takes: T / (adapt_delays D)."""
+        a = self.config.adapt_delays
+        return min(1.0, period / (a * delay)) if a else 1.0
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
