@@ -64,14 +64,31 @@ def test_jacctl_grasp_remakes_the_shipped_grasp(tmp_path, hand, folder, file, ar
     for k in ("search_wall_s", "validation"):
         made.pop(k, None), shipped.pop(k, None)
     assert made.keys() == shipped.keys()
-    for k in made:  # the same file, up to floating-point noise of the solver and BLAS
-        try:
-            want = np.asarray(shipped[k], float)
-        except (TypeError, ValueError):  # names, dicts: exactly
-            assert made[k] == shipped[k], k
-            continue
-        np.testing.assert_allclose(np.asarray(made[k], float), want, rtol=1e-6, atol=1e-9,
-                                   err_msg=k)
+    _assert_same(made, shipped, "grasp")
+
+
+def _assert_same(made, shipped, where: str) -> None:
+    """Equal up to the floating-point noise of the solver and the BLAS kernel, nested values
+    too: names and flags exactly, each numeric array within 0.1 % of its own magnitude (a
+    different processor's kernel moved the remade qpos by 5e-7 rad and the scene's mount by
+    1e-9 m; files round some arrays to 3-5 digits, so one rounding unit can flip too)."""
+    if isinstance(shipped, dict):
+        assert isinstance(made, dict) and made.keys() == shipped.keys(), where
+        for k in shipped:
+            _assert_same(made[k], shipped[k], f"{where}.{k}")
+        return
+    try:
+        want = np.asarray(shipped, float)
+    except (TypeError, ValueError):  # names, lists of mixed things: exactly
+        assert made == shipped, where
+        return
+    if isinstance(shipped, bool) or want.size == 0:
+        assert made == shipped, where
+        return
+    got = np.asarray(made, float)
+    assert got.shape == want.shape, where
+    tol = 1e-9 + 1e-3 * float(np.max(np.abs(want)))
+    np.testing.assert_allclose(got, want, rtol=0, atol=tol, err_msg=where)
 
 
 def _blocks(md: str) -> list[str]:
