@@ -3,8 +3,13 @@ what every MuJoCo hand's scene builder calls."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import mujoco
 import numpy as np
+
+from jacctl import cache
 
 from ..rotations import mat_from_quat
 from . import add_markers
@@ -31,20 +36,26 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
         raise ValueError(f"the scene has no pen body {pen_body!r} with a site {tip_site!r}")
     tip_local = np.asarray(site.pos, float)
     stem, thickness = kw.pop("stem", 0.01), kw.pop("thickness", 0.001)
-    # the same scene and grasp give the same view: choose it once per process
+    # the same scene and grasp give the same view: chosen once, kept in the user's cache
+    # folder by content (the scene's XML, the grasp, the options and the search's own code)
     try:
         xml = spec.to_xml()
     except Exception:  # noqa: BLE001  (a spec MuJoCo cannot write: no cache)
         xml = None
-    key = (xml, np.asarray(qpos, float).tobytes(), np.asarray(ctrl, float).tobytes(),
-           tuple(controlled), np.asarray(grip_poses, float).tobytes(), pen_body, tip_site,
-           pen_marker_size, mount, stem, thickness, repr(sorted(kw.items())))
-    view = _VIEWS.get(key) if xml is not None else None
+    k = None if xml is None else cache.key(
+        xml, np.asarray(qpos, float).tobytes(), np.asarray(ctrl, float).tobytes(),
+        tuple(controlled), np.asarray(grip_poses, float).tobytes(), pen_body, tip_site,
+        pen_marker_size, mount, stem, thickness, sorted(kw.items()), mujoco.__version__,
+        *_SEARCH_CODE)
+    view = None if k is None else _VIEWS.get(k) or cache.load("views", k)
     if view is None:
         view = _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body,
                                   tip_local, stem, thickness, pen_marker_size, mount, kw)
-        if xml is not None:
-            _VIEWS[key] = view
+        view = json.loads(json.dumps(view, default=lambda o: o.tolist()))  # as cached: lists
+        if k is not None:
+            cache.store("views", k, view)
+    if k is not None:
+        _VIEWS[k] = view
     if not view["ok"]:
         import logging
 
@@ -68,7 +79,10 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
                        group=1 if groups[1] else groups.index(1), **kw)
 
 
-_VIEWS: dict = {}
+_VIEWS: dict = {}  # this process's views by cache key (no file read per scene build)
+#: the files whose code decides the view: a change to any of them misses the cache
+_SEARCH_CODE = tuple(Path(__file__).with_name(n) for n in ("scene.py", "view.py", "poses.py",
+                                                            "__init__.py"))
 
 
 def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_local, stem,
