@@ -17,6 +17,7 @@ plus the figure helpers of :mod:`jacctl.plots`; no name starting with ``_`` (a t
 
 __version__ = "0.1.0"
 
+from . import cache  # noqa: E402
 from .config import build as build_config, param, parse_set  # noqa: E402
 from .excitation import CatmullRomSweep  # noqa: E402
 from .gl import use_offscreen_gl_if_headless  # noqa: E402
@@ -41,8 +42,8 @@ __all__ = [
     "Plugin", "PluginManager", "hookimpl", "param", "build_config", "parse_set",
     # errors
     "ConfigError", "JacctlError", "PluginError",
-    # what plugins may use: the sweep, metrics, run folders, rendering setup
-    "CatmullRomSweep", "recovery", "tracking_metrics", "RunData", "load_run", "load_steps",
+    # what plugins may use: the sweep, metrics, run folders, rendering setup, the cache folder
+    "cache", "CatmullRomSweep", "recovery", "tracking_metrics", "RunData", "load_run", "load_steps",
     "to_toml", "use_offscreen_gl_if_headless",
     # running
     "plan", "run",
