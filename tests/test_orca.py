@@ -100,14 +100,15 @@ def test_radians_inside_degrees_by_name_at_the_driver_edge(home):
             assert last[name] == pytest.approx(math.degrees(q[j]), abs=1e-9), name
         for name in HELD_JOINTS:  # the other 7 hold the grip
             assert last[name] == pytest.approx(math.degrees(q_grip_all[name]), abs=1e-9), name
-        time.sleep(0.2)  # let the velocity filter (20 ms) settle
         # the mock, through its own motor map (with inverted motors), reads the same back
         measured = hand._orca.get_joint_position().as_dict()
         for j, name in enumerate(WRITING_JOINTS):
             assert measured[name] == pytest.approx(math.degrees(q[j]), abs=1e-6), name
+        # the velocity filter (20 ms) settles once the stream has read the new position a
+        # few times: waited for, not slept for (a loaded machine streams late)
+        assert wait_until(lambda: np.abs(hand.read()[1]).max() < 1e-3), hand.read()[1]
         q_read, qdot = hand.read()
         np.testing.assert_allclose(q_read, q, atol=1e-8)
-        np.testing.assert_allclose(qdot, 0.0, atol=1e-3)
     finally:
         hand.close()
 
@@ -404,7 +405,7 @@ def test_check_without_a_hand_fails_fast_in_one_line(home, cmd):
     lines = [line for line in res.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: no ORCA hand"), res.stderr
     assert res.stdout == ""
-    assert elapsed < 5.0, elapsed
+    assert elapsed < 10.0, elapsed  # no port probing or retries (it took ~2 s; 5 s under load)
     assert not (home / ".jacctl").exists()
 
 
