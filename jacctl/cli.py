@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import warnings
 
 import click
 import numpy as np
@@ -253,6 +254,8 @@ def main(argv=None) -> None:
     from .gl import use_offscreen_gl_if_headless
 
     use_offscreen_gl_if_headless()
+    # a package still on a name that moved is told where it went (Python hides these)
+    warnings.filterwarnings("default", message="jacctl", category=DeprecationWarning)
 
     def _term(signum, frame):
         raise KeyboardInterrupt

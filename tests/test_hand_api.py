@@ -149,13 +149,27 @@ def test_a_missed_pad_says_to_set_tip_sites(tmp_path, monkeypatch):
 
 
 def test_mujoco_hands_require_their_config_base():
-    class Loose(DescribedHand):
-        @dataclass(frozen=True)
-        class Config:
-            axes: str = param("xyz", "task axes")
+    """A Config that does not subclass the base is made one that does, once, with a
+    DeprecationWarning (the previous release's docs showed a plain dataclass); a config
+    of another class handed to the constructor is refused."""
+    with pytest.warns(DeprecationWarning, match="class Config\\(DescribedHandConfig\\)"):
+        class Loose(DescribedHand):
+            @dataclass(frozen=True)
+            class Config:
+                axes: str = param("xy", "task axes")
+                mine: int = param(3, "a field of its own", "[0, 9]")
+
+    assert issubclass(Loose.Config, DescribedHandConfig)
+    cfg = Loose.Config()
+    assert (cfg.axes, cfg.mine, cfg.grip_box) == ("xy", 3, -1.0)
+    assert Loose(cfg).axes == "xy"
+
+    @dataclass(frozen=True)
+    class Other:
+        axes: str = "xyz"
 
     with pytest.raises(TypeError, match="MujocoHandConfig"):
-        Loose(Loose.Config())
+        Loose(Other())
     with pytest.raises(JacctlError, match="no grasp maker"):
         MujocoHand.make_grasp(None)
     assert issubclass(DescribedHand.Config, DescribedHandConfig)
@@ -202,8 +216,8 @@ def _imports(path: Path) -> set[str]:
 
 def test_the_hands_package_is_small_modules_with_one_way_dependencies():
     """hand folders (and the api) -> grasping -> mujoco -> helpers; no file over 400 lines."""
-    layer = {"rotations": -1, "axes": -1, "markers": 0, "mujoco": 1, "grasping": 2,
-             "grasp": 4, "mjcf_hand": 4, "mujoco_hand": 4}  # the last: old names, on the api
+    layer = {"rotations": -1, "axes": -1, "moved": -1, "markers": 0, "mujoco": 1,
+             "grasping": 2, "grasp": 4, "mjcf_hand": 4, "mujoco_hand": 4}  # old names
     for path in HANDS.rglob("*.py"):
         assert len(path.read_text().splitlines()) <= 400, path
         top = path.relative_to(HANDS).parts[0].removesuffix(".py")

@@ -3,7 +3,8 @@ docs/new-hand.md). Everything else in ``jacctl_hands`` may change between releas
 
 * :class:`DescribedHand`, :class:`PackagedHand`, :class:`DescribedHandConfig`: a hand
   from a :class:`HandDescription` (a TOML file or a dict) and a grasp file;
-* :class:`HandDescription` and its checked keys (:data:`SCENE_KEYS`, :data:`SEARCH_KEYS`);
+* :class:`HandDescription` and its checked keys (:data:`SCENE_KEYS`, :data:`SEARCH_KEYS`;
+  the defaults :data:`DEFAULT_SCENE`, :data:`SEARCH`);
   its ``edit`` field takes a callable ``edit(spec: mujoco.MjSpec)`` that changes the
   loaded model before the scene is built (remove or rename bodies, no files written);
 * :class:`MujocoHand`, :class:`MujocoHandConfig`, :class:`Grasp`: the base of any MuJoCo
@@ -14,7 +15,7 @@ docs/new-hand.md). Everything else in ``jacctl_hands`` may change between releas
 """
 
 from .grasping.described import DEFAULT_GAINS, DescribedHand, DescribedHandConfig, PackagedHand
-from .grasping.description import SEARCH_KEYS, HandDescription
+from .grasping.description import SEARCH, SEARCH_KEYS, HandDescription
 from .grasping.render import render_grasp
 from .grasping.scene import GraspScene, Scene, build_spec
 from .grasping.validate import validate
@@ -24,7 +25,7 @@ from .mujoco.scene import DEFAULT_SCENE, SCENE_KEYS
 __all__ = [
     "DEFAULT_GAINS", "DEFAULT_SCENE", "DescribedHand", "DescribedHandConfig", "Grasp",
     "GraspScene", "HandDescription", "MujocoHand", "MujocoHandConfig", "PackagedHand",
-    "SCENE_KEYS", "SEARCH_KEYS", "Scene", "build_spec", "make_grasp", "render_grasp",
+    "SCENE_KEYS", "SEARCH", "SEARCH_KEYS", "Scene", "build_spec", "make_grasp", "render_grasp",
     "validate", "write_grasp",
 ]
 

@@ -19,11 +19,16 @@ def deprecated_task():
                  choices=("", "xy", "xyz"))
 
 
+def note_task(old: str, new: str) -> None:
+    """The one-line note every old name of the axes gives (once per use)."""
+    log.warning("jacctl: %s is deprecated, use %s", old, new)
+
+
 def axes_of(config, default: str = "", note: bool = True) -> str:
     """``config.axes``, or ``config.task`` (with the note, unless ``note`` is False) when
     the old name was used."""
     if config.task:
         if note:
-            log.warning("jacctl: hand.task is deprecated, use hand.axes=%s", config.task)
+            note_task("hand.task", f"hand.axes={config.task}")
         return config.task
     return config.axes or default

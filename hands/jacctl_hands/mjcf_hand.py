@@ -1,10 +1,14 @@
 """Deprecated (one release): the described hands are in :mod:`jacctl_hands.api`; the
-``mjcf`` hand is :mod:`jacctl_hands.mjcf`."""
+``mjcf`` hand is :mod:`jacctl_hands.mjcf`. Every name the previous release's
+``jacctl_hands.mjcf_hand`` gave a package still imports from here, with a
+DeprecationWarning naming its home (:mod:`jacctl_hands.moved`)."""
 
-import warnings
+from .moved import forward
 
-from .api import DEFAULT_GAINS, DescribedHand, DescribedHandConfig, PackagedHand  # noqa: F401
-from .mjcf import MjcfHand  # noqa: F401
-
-warnings.warn("jacctl_hands.mjcf_hand is deprecated: import from jacctl_hands.api",
-              DeprecationWarning, stacklevel=2)
+_API = "jacctl_hands.api"
+__getattr__ = forward(__name__, {
+    "DEFAULT_GAINS": _API, "DescribedHand": _API, "DescribedHandConfig": _API,
+    "PackagedHand": _API, "HandDescription": _API, "Scene": _API, "Grasp": _API,
+    "MujocoHand": _API, "MujocoHandConfig": _API,
+    "MjcfHand": "jacctl_hands.mjcf", "grasp_command": "jacctl_hands.grasping.command",
+})

@@ -1,9 +1,8 @@
 """Deprecated (one release): :class:`MujocoHand` and its config are in
-:mod:`jacctl_hands.api`."""
+:mod:`jacctl_hands.api`; the names still import from here, with a DeprecationWarning
+naming their home (:mod:`jacctl_hands.moved`)."""
 
-import warnings
+from .moved import forward
 
-from .api import Grasp, MujocoHand, MujocoHandConfig  # noqa: F401
-
-warnings.warn("jacctl_hands.mujoco_hand is deprecated: import from jacctl_hands.api",
-              DeprecationWarning, stacklevel=2)
+_API = "jacctl_hands.api"
+__getattr__ = forward(__name__, {"Grasp": _API, "MujocoHand": _API, "MujocoHandConfig": _API})

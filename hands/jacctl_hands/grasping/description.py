@@ -10,14 +10,15 @@ the search keys :data:`SEARCH_KEYS`.
 from __future__ import annotations
 
 import importlib.util
-import logging
 import tomllib
 from collections.abc import Callable
+import functools
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from jacctl import JacctlError
 
+from ..axes import note_task
 from ..mujoco.scene import SCENE_KEYS, check_keys
 
 #: search key -> (default, what it is, with its unit)
@@ -66,6 +67,8 @@ class HandDescription:
         (:attr:`jacctl.HandInfo.grip_box`); 0 = none.
     wrist: the wrist's actuators among ``controlled``; ``hand.fingers_only`` leaves them out
         and holds them at their grip command (docs/hands.md, fingers only).
+    task: the old name of ``axes`` (keyword, attribute and TOML key), accepted for one
+        release with the note ``hand.task`` gives.
     """
 
     name: str
@@ -105,9 +108,9 @@ class HandDescription:
     def from_dict(cls, d: dict, base: str = "") -> HandDescription:
         d = dict(d)
         if "task" in d:  # the old name of axes, one release
-            logging.getLogger("jacctl").warning(
-                "jacctl: hand description key 'task' is deprecated, use axes = %r", d["task"])
-            d.setdefault("axes", d.pop("task"))
+            task = d.pop("task")
+            note_task("hand description key 'task'", f"axes = {task!r}")
+            d.setdefault("axes", task)
         scene = dict(d.pop("scene", {}))
         for table, keys in (("pen", _PEN_KEYS), ("mount", _MOUNT_KEYS)):
             given = d.pop(table, {})
@@ -153,3 +156,29 @@ class HandDescription:
             return None
         path = Path(self.grasp)
         return path if path.is_absolute() or not self.base else Path(self.base) / path
+
+
+# ``task``, the old name of ``axes``, for one release: the keyword ``HandDescription(...,
+# task="xy")`` and the attribute ``desc.task`` (read and set) give the note hand.task
+# gives. Not a field: ``fields``, ``asdict`` and ``replace`` know only ``axes``.
+def _task(self) -> str:
+    return self.axes
+
+
+def _set_task(self, value: str) -> None:
+    if value:
+        note_task("hand description key 'task'", f"axes = {value!r}")
+        self.axes = value
+
+
+def _with_task(init):
+    @functools.wraps(init)
+    def __init__(self, *args, task: str = "", **kwargs):
+        init(self, *args, **kwargs)
+        _set_task(self, task)
+
+    return __init__
+
+
+HandDescription.task = property(_task, _set_task)
+HandDescription.__init__ = _with_task(HandDescription.__init__)

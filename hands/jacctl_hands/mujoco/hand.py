@@ -24,6 +24,7 @@ from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl import recovery
 
 from ..axes import axes_of, deprecated_task, log
+from .legacy import as_config, upgrade_config
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
 
 
@@ -104,6 +105,20 @@ class MujocoHand(SimulatedHand):
 
     Config = MujocoHandConfig
 
+    def __init_subclass__(cls, **kwargs):
+        """A subclass whose ``Config`` does not subclass the base's (the previous release's
+        docs showed a plain dataclass) gets one that does, for one release, with a
+        DeprecationWarning saying what to change (:func:`.legacy.upgrade_config`)."""
+        super().__init_subclass__(**kwargs)
+        upgrade_config(cls, MujocoHandConfig)
+
+    @property
+    def axes(self) -> str:
+        """The task axes, "xy" or "xyz" (``hand.axes``, or the deprecated ``hand.task``):
+        read from the config, so a subclass whose ``__init__`` only sets ``self.config``
+        (the previous release's docs) still has them."""
+        return axes_of(self.config, note=False)
+
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
 
@@ -125,11 +140,12 @@ class MujocoHand(SimulatedHand):
             raise TypeError(f"{type(self).__name__}.Config must subclass MujocoHandConfig "
                             f"(jacctl_hands.api), not {type(config).__name__}")
         self.config = config
-        self.axes = axes_of(config)
+        axes_of(config)  # the note, once, if the old name hand.task is used
         if len(config.push_force) != 3:
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
+        self.config = as_config(type(self), self.config, MujocoHandConfig)  # an old-style one
         if self.config.fingers_only and not self.wrist():
             log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
