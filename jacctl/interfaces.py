@@ -81,6 +81,29 @@ class HandInfo:
     extra: dict = field(default_factory=dict)
     limits: tuple = ()
 
+    @classmethod
+    def for_plant(cls, n: int, task_axes: str = "xyz", q0=None, lower=-np.inf,
+                  upper=np.inf, max_rate=np.inf, joints=None) -> HandInfo:
+        """The least a controller needs of a plant that is not a hand (docs/library.md):
+        ``n`` joints, the task axes (any of "x", "y", "z", in order), and ``q0``, the
+        posture the nullspace term pulls to (default zeros). No grip, no grip poses;
+        ranges and rates (scalars or (n,)) unbounded unless given, for the caller's own
+        limits (:class:`jacctl.RangeLimit`, :class:`jacctl.RateLimit`)."""
+        from .errors import ConfigError
+
+        if task_axes not in ("x", "y", "z", "xy", "xz", "yz", "xyz"):
+            raise ConfigError(f"task_axes={task_axes!r}: choose axes among x, y, z, in order")
+        q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
+        if n < 1 or q0.shape != (n,):
+            raise ConfigError(f"HandInfo.for_plant: q0 has shape {q0.shape}, expected ({n},)")
+
+        def full(v):
+            return np.broadcast_to(np.asarray(v, float), (n,)).copy()
+
+        return cls(joints=tuple(joints or (f"q{i}" for i in range(n))), lower=full(lower),
+                   upper=full(upper), max_rate=full(max_rate), q_grip=q0.copy(),
+                   grip_poses=np.zeros((0, n)), task_axes=task_axes)
+
     @property
     def n(self) -> int:
         return len(self.joints)
