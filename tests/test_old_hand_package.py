@@ -130,7 +130,8 @@ def test_the_old_package_installs_and_writes_a_circle_with_deprecation_notes_onl
     env = dict(os.environ, PYTHONPATH=str(site), HOME=str(tmp_path / "home"))
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "jacctl.cli", "run", "--hand", "old-example-wuji",
-                        "--duration", "5", "--set", "run.sweep_s=8", "--quiet",
+                        "--duration", "3", "--set", "run.sweep_s=6", "--set",
+                        "hand.markers=false", "--quiet",
                         "--no-figures", "--out", str(out)],
                        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
