@@ -111,7 +111,9 @@ class RunConfig:
                           "captures", "[-1, 2]")
     outlier_gate: float = param(10.0, "while tracking, a frame further than this many recent "
                                 "medians from where the last frame and the commands since put "
-                                "it is replaced by that prediction (never two in a row); 0 = off",
+                                "it is replaced by that prediction (never two in a row; "
+                                "a disagreement that lasts is accepted until frames agree "
+                                "again); 0 = off",
                                 "[0, inf)")
     predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
                                 "and the commands sent since its capture")

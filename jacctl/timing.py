@@ -155,21 +155,32 @@ class OutlierGate:
     costs ``resync`` frames. The median follows the noise and the model error the loop lives
     with, so ``k`` needs no value per sensor: the norm of Gaussian noise exceeds 10 of its
     medians with probability 1e-30 (2 axes) to 5e-51 (3 axes).
+
+    A sensor's outlier is one frame; a disagreement that outlasts the resync is the plant
+    (J is wrong: a slip, a servo's lag), and rejecting it would starve the estimator just
+    when J must adapt (each rejected frame breaks two estimation pairs). So once the frame
+    accepted by the resync is far as well, the gate stands aside, accepting every frame,
+    until one is within ``k`` medians again. (orca-sim, ideal sensor, seed 61: a real
+    disagreement of 10-100 medians 94 s in was rejected every other frame, 46 frames, J
+    learned nothing and the run diverged; judged afresh after each resync, it never ended.)
     """
 
     def __init__(self, k: float, keep: int = 150, least: int = 30, resync: int = 1):
         self.k, self.least, self.resync = k, least, resync
         self.d: deque[float] = deque(maxlen=keep)
         self.in_row = self.rejected = 0
+        self.aside = False  # a disagreement outlasted the resync: the plant, not the sensor
 
     def accept(self, d: float) -> bool:
         if not np.isfinite(d):  # no frame to judge against (a tracker that saw nothing)
             return True
-        if (self.k and len(self.d) >= self.least and self.in_row < self.resync
-                and d > self.k * float(np.median(self.d))):
+        far = bool(self.k and len(self.d) >= self.least
+                   and d > self.k * float(np.median(self.d)))
+        if far and not self.aside and self.in_row < self.resync:
             self.in_row += 1
             self.rejected += 1
             return False
+        self.aside = far and (self.aside or self.in_row >= self.resync)
         self.in_row = 0
         self.d.append(d)
         return True

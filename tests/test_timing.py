@@ -158,15 +158,21 @@ def test_meter_measures_the_tip_noise_not_the_motion():
 
 
 def test_gate_rejects_a_frame_far_from_the_prediction_and_resyncs_on_the_next():
+    """One frame far off is an outlier; a disagreement that outlasts the resync is not."""
     from jacctl.timing import OutlierGate
 
     gate = OutlierGate(k=10.0)
     rng = np.random.default_rng(0)
     assert all(gate.accept(d) for d in np.abs(rng.normal(0.0, 1e-4, 40)))
     assert not gate.accept(5e-3)  # 50 noise medians off: an outlier
-    assert gate.accept(5e-3)  # a second in a row: the tip did move, accept (resync)
-    assert not gate.accept(5e-3)  # ... and the next jump is judged afresh
-    assert gate.accept(1e-4) and gate.rejected == 2
+    assert gate.accept(1e-4)  # the next frame agrees again: it was one
+    assert not gate.accept(5e-3) and gate.accept(5e-3)  # a second in a row: resync
+    # ... the disagreement lasts: the plant, not the sensor; the gate stands aside (it
+    # rejected every other frame of it before, and J, starved of pairs, never caught up)
+    assert all(gate.accept(d) for d in [5e-3, 4e-3, 3e-3])
+    assert gate.accept(1e-4) and gate.rejected == 2  # agreement again re-arms it
+    assert not gate.accept(5e-3) and gate.rejected == 3
+    assert gate.accept(1e-4)
     assert gate.accept(float("nan"))  # nothing to judge (the last frame saw no tag) ...
     assert not gate.accept(5e-3)  # ... and it does not blind the gate
     patient = OutlierGate(k=10.0, resync=2)
