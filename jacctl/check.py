@@ -11,6 +11,16 @@ every poll, as the control loop does. A joint passes when
 * nothing else moved: every other joint stays within tolerance of where it was
   (this catches a joint-name or joint-order mix-up at the driver edge).
 
+Then, with ``--step`` (0.02 rad by default; 0 skips it), each joint's step response
+under the grip's load (:func:`step_response`): from the grip, the joint alone is
+commanded a small step at once, and the command is held while the joint is read; the
+check prints the 63 % rise time (the first reading at 63 % of the step, interpolated
+between reads) and the fraction of the step reached at the end of the window, per joint
+and as medians (a joint that never reaches 63 % prints ``never`` and counts as the
+slowest in the median). Informational: it does
+not fail the check. On a simulated hand it reads every 2 ms of simulated time; on
+hardware at the poll interval, stamped with the host clock.
+
 Exit status: 0 all joints pass, 1 a joint fails (or Ctrl-C: the hand is held,
 then closed), 2 a user error (one line: unknown hand, bad --set, no hand attached).
 
@@ -34,6 +44,8 @@ from .loop import guard
 from .plugins import PluginManager
 
 POLL_S = 0.01  # command / read interval while a joint moves (s)
+SIM_POLL_S = 0.002  # read interval of the step response on a simulated hand (s)
+RISE = 1.0 - np.exp(-1.0)  # the 63 % of a first-order lag's time constant
 STABLE_READS = 3  # consecutive in-tolerance reads that count as arrived
 
 
@@ -117,6 +129,64 @@ def run_check(hand: Hand, amplitude: float, tolerance: float, settle_s: float,
     return all(r["passed"] for r in rows), rows
 
 
+def _rise(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
+    """First time ``y`` reaches ``level`` (linear between samples), or None."""
+    hit = np.flatnonzero(y >= level)
+    if hit.size == 0:
+        return None
+    k = int(hit[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+
+
+def step_response(hand: Hand, step: float, window: float, echo=click.echo) -> list[dict]:
+    """Each joint in turn: from the grip, command ``step`` rad (toward the side with more
+    room) at once, hold it ``window`` s reading the joint, command the grip again and
+    wait as long. One row per joint: ``rise_s`` (63 % rise, None if never), ``fraction``
+    (of the step reached at the end), printed with the medians."""
+    info = hand.info
+    sim = isinstance(hand, SimulatedHand)
+    dt = SIM_POLL_S if sim else POLL_S
+    clock = (lambda: hand.time) if sim else time.perf_counter
+    base = np.clip(np.asarray(info.q_grip, float), info.lower, info.upper)
+
+    def hold(cmd, joint=None, s=step):
+        t0, q0 = clock(), hand.read()[0]
+        ts, ys = [], []
+        while clock() - t0 < window:
+            hand.command(cmd)
+            _wait(hand, dt)
+            q = hand.read()[0]
+            ts.append(clock() - t0)
+            ys.append((q[joint] - q0[joint]) / s if joint is not None else 0.0)
+        return np.array(ts), np.array(ys)
+
+    hold(base)
+    echo(f"step response: {step:g} rad, at once, held {window:g} s, under the grip's load")
+    echo(f"{'joint':<14}{'rise 63 %':>12}{'reached':>10}")
+    rows = []
+    for j, name in enumerate(info.joints):
+        sign = 1.0 if info.upper[j] - base[j] >= base[j] - info.lower[j] else -1.0
+        target = base.copy()
+        target[j] += sign * step
+        t, y = hold(target, j, sign * step)
+        rise = _rise(t, y, RISE)
+        frac = float(y[-1]) if y.size else float("nan")
+        rows.append(dict(joint=name, rise_s=rise, fraction=frac))
+        echo(f"{name:<14}{'never' if rise is None else f'{1e3 * rise:.0f} ms':>12}"
+             f"{frac:>10.2f}")
+        hold(base)
+    rises = [np.inf if r["rise_s"] is None else r["rise_s"] for r in rows]
+    never = int(np.sum(np.isinf(rises)))
+    med = float(np.median(rises))      # a joint that never reaches 63 % counts as slowest
+    med = f"{1e3 * med:.0f} ms" if np.isfinite(med) else f"over {1e3 * window:.0f} ms"
+    echo(f"step response: median 63 % rise {med}"
+         f"{f' ({never} joints never reach 63 %)' if never else ''}, median fraction "
+         f"reached {float(np.median([r['fraction'] for r in rows])):.2f}")
+    return rows
+
+
 @click.command()
 @click.option("--hand", "hand_name", required=True, help="hand plugin to check, e.g. orca")
 @click.option("--mock", is_flag=True,
@@ -127,9 +197,13 @@ def run_check(hand: Hand, amplitude: float, tolerance: float, settle_s: float,
               help="largest arrival, return and crosstalk error that passes (rad)")
 @click.option("--settle", "settle_s", type=float, default=1.0, show_default=True,
               help="longest wait for a joint to arrive after its command ramp (s)")
+@click.option("--step", type=float, default=0.02, show_default=True,
+              help="step response: each joint stepped this far at once (rad); 0 = skip")
+@click.option("--window", type=float, default=0.5, show_default=True,
+              help="how long each step is held and read (s)")
 @click.option("--set", "sets", multiple=True, metavar="hand.FIELD=VALUE",
               help="override one hand config field, e.g. --set hand.port=/dev/ttyUSB0")
-def check(hand_name, mock, amplitude, tolerance, settle_s, sets):
+def check(hand_name, mock, amplitude, tolerance, settle_s, step, window, sets):
     """Bring-up check: read every joint, move each a little and back, print pass/fail."""
     t0 = time.perf_counter()
     try:
@@ -139,6 +213,10 @@ def check(hand_name, mock, amplitude, tolerance, settle_s, sets):
             raise JacctlError(f"--tolerance={tolerance} must be > 0 and below --amplitude")
         if not settle_s >= 0:
             raise JacctlError(f"--settle={settle_s} must be >= 0")
+        if not 0 <= step <= 0.05:
+            raise JacctlError(f"--step={step} must be in [0, 0.05] rad (0 = no step response)")
+        if not 0 < window <= 5:
+            raise JacctlError(f"--window={window} must be in (0, 5] s")
         plugin, cfg = _resolve(hand_name, mock, sets)
         hand = plugin.factory(cfg)
         info = hand.open(np.random.default_rng(0))
@@ -155,6 +233,8 @@ def check(hand_name, mock, amplitude, tolerance, settle_s, sets):
     code = 1
     try:
         passed, rows = run_check(hand, amplitude, tolerance, settle_s)
+        if step:
+            step_response(hand, step, window)
         n_ok = sum(r["passed"] for r in rows)
         word = "passed" if passed else "FAILED"
         click.echo(f"check {word}: {n_ok}/{len(rows)} joints in "

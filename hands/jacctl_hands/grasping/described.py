@@ -22,6 +22,7 @@ from jacctl import JacctlError, param
 from ..axes import axes_of
 from ..axes import log as note
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
 from .description import HandDescription
 from .fingers import finger_names
@@ -93,8 +94,10 @@ class DescribedHand(MujocoHand):
         from .pipeline import make_grasp
 
         desc = cls.description_for(config)
+        if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
+            desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
-            f"{len(desc.controlled)} joints")
+            f"{len(desc.controlled)} joints, actuator profile {config.actuator}")
         if config.fingers_only and not desc.wrist:
             note.warning("jacctl: hand %s controls no wrist joints: --fingers-only changes "
                          "nothing", desc.name)
@@ -109,8 +112,12 @@ class DescribedHand(MujocoHand):
             f"J singular values {f['singular_values_mm_per_rad']} mm/rad")
         return size_poses(Sf, dj, log=log)  # grip poses from the reach box, validated
 
+    def profiles(self) -> dict:
+        return dict(self.description().actuators)
+
     def _grasp_file(self, desc: HandDescription) -> Path:
-        path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
+        path = Path(self.config.grasp) if self.config.grasp else \
+            profile_grasp(desc.grasp_path(), self.config.actuator)
         if path is None or not path.exists():
             raise JacctlError(
                 f"hand {desc.name!r} has no grasp file{f' ({path})' if path else ''}; make one "
@@ -127,6 +134,8 @@ class DescribedHand(MujocoHand):
                         f"hand {desc.name!r}" + (" (fingers only)" if fingers else ""),
                         f"; make one with: jacctl grasp --hand {self.plugin_name} "
                         f"--fingers-only ... --out FILE" if fingers else "")
+        grasp = self._fit_grasp(grasp, lambda p, g: build_spec(
+            desc, {**g.scene, "actuator": p}, keyframe=(g.qpos, g.ctrl)).compile(), path)
         spec = build_spec(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
         m = spec.compile()
         if m.nq != grasp.qpos.size or m.nu != grasp.ctrl.size:

@@ -59,6 +59,8 @@ class HandDescription:
     rename: ``{old: new}`` names of model elements that clash with the scene's own.
     edit: a callable ``edit(spec: mujoco.MjSpec)`` run on the loaded model before the
         scene is added (packages only; not a TOML key).
+    actuators: the hand's own actuator profiles besides ``stiff`` and ``asset``
+        (``{name: jacctl_hands.mujoco.actuators.Profile}``; packages only, not a TOML key).
     scene: overrides of :data:`~jacctl_hands.mujoco.scene.DEFAULT_SCENE` (pen size, ...).
     search: overrides of :data:`SEARCH` (squeeze, tilt_deg, ...).
     gains: what ``recommended()`` returns (``{"controller.damped-pinv": {...}}``).
@@ -83,6 +85,7 @@ class HandDescription:
     remove: list = field(default_factory=list)
     rename: dict = field(default_factory=dict)
     edit: Callable | None = None
+    actuators: dict = field(default_factory=dict)
     scene: dict = field(default_factory=dict)
     search: dict = field(default_factory=dict)
     gains: dict = field(default_factory=dict)
@@ -126,6 +129,12 @@ class HandDescription:
         odd = [w for w in d.get("wrist", []) if w not in d["controlled"]]
         if odd:
             raise JacctlError(f"hand description: wrist {odd} not among controlled")
+        from ..mujoco.actuators import Profile
+
+        odd = [k for k, v in d.get("actuators", {}).items() if not isinstance(v, Profile)]
+        if odd:
+            raise JacctlError(f"hand description: actuators {odd} are not actuator profiles "
+                              "(jacctl_hands.mujoco.actuators.Profile; a hand package's key)")
         if base and not d.get("base"):
             d["base"] = base
         return cls(**d)

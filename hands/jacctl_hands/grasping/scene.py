@@ -2,7 +2,8 @@
 
 :func:`build_spec` loads the description's model (MJCF or URDF), applies its edits
 (``remove``, ``rename``, then the package's ``edit(spec)`` hook), mounts it, and adds the
-shared scene parts of :mod:`jacctl_hands.mujoco.scene`: stiffened position servos, a free
+shared scene parts of :mod:`jacctl_hands.mujoco.scene`: the position servos of the
+scene's actuator profile (:mod:`jacctl_hands.mujoco.actuators`; ``stiff``: stiffened), a free
 capsule pen, a desk, contact settings and the keyframe ``grasp``.
 
 :class:`GraspScene` is a compiled scene with the ids validation and the Jacobian need
@@ -19,6 +20,7 @@ import numpy as np
 
 from jacctl import JacctlError
 
+from ..mujoco.actuators import apply_profile, profile_of
 from ..mujoco.scene import (DEFAULT_SCENE, SCENE_NAMES, add_desk, add_keyframe, add_pen_sites,
                             pen_free_qpos, set_contact_options, stiffen_servos)
 from ..rotations import mat_from_quat, mul_quat
@@ -101,7 +103,9 @@ def build_spec(desc: HandDescription, scene: dict | None = None,
             a.set_to_position(kp=float(desc.kp), kv=0.1 * float(desc.kp) ** 0.5)
             a.ctrlrange = np.array(j.range, float)
             a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    stiffen_servos(spec, lambda a: float(sc["kp_scale"]))
+    apply_profile(spec, profile_of(sc),
+                  lambda sp: stiffen_servos(sp, lambda a: float(sc["kp_scale"])),
+                  desc.actuators, desc.name)
 
     if not sc["self_collision"]:
         for g in spec.geoms:

@@ -24,6 +24,8 @@ from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
 from jacctl import recovery
 
 from ..axes import axes_of, deprecated_task, log
+from .actuators import PROFILE_NAMES, CommandPath, check_profile, profile_of, \
+    transfer_commands
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
 
 
@@ -44,6 +46,10 @@ class MujocoHandConfig:
     fingers_only: bool = param(False, "leave the wrist out of the controlled joints and hold "
                                "it at its grip command (pure in-hand writing; a hand "
                                "without a wrist: no change)")
+    actuator: str = param("stiff", "actuator profile: stiff (the shipped stiffened servos), "
+                          "asset (the model's own servos), xc330 (orca-sim: Dynamixel "
+                          "XC330-M288 through the tendons; docs/hands.md)",
+                          choices=PROFILE_NAMES)
     # the simulation's idealisations, to measure what each buys (docs/results.md)
     sim_noslip: int = param(-1, "noslip solver iterations; -1 = the scene's", "[-1, 1000]")
     sim_cone: str = param("", "friction cone; empty = the scene's",
@@ -111,6 +117,11 @@ class MujocoHand(SimulatedHand):
         """The wrist's actuator names (``hand.fingers_only`` holds them); default none."""
         return []
 
+    def profiles(self) -> dict:
+        """The hand's own actuator profiles besides ``stiff`` and ``asset``
+        (:class:`~.actuators.Profile` by name); default none."""
+        return {}
+
     @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:
         """Find and validate a grasp for ``jacctl grasp``: the grasp file's content (with
@@ -133,6 +144,7 @@ class MujocoHand(SimulatedHand):
         if self.config.fingers_only and not self.wrist():
             log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
+        check_profile(self.config.actuator, type(self).__name__, self.profiles())
         model, grasp = self._build()
         self._idealise(model)
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
@@ -150,6 +162,10 @@ class MujocoHand(SimulatedHand):
                 raise JacctlError(f"grasp names actuator {name!r}, which the model does not have")
             ids.append(i)
         self.ids = np.array(ids)
+        prof = self.profiles().get(self.config.actuator)
+        sp = prof.path(model, self.ids) if prof is not None else None
+        self.path = None if sp is None else CommandPath(sp, self.data.ctrl[self.ids],
+                                                        model.opt.timestep)
         self.tip_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "pen_tip")
         self.pen_body = int(model.site_bodyid[self.tip_id])
         self.pen_geoms = set(np.flatnonzero(model.geom_bodyid == self.pen_body).tolist())
@@ -166,6 +182,10 @@ class MujocoHand(SimulatedHand):
             q_grip = np.clip(q_grip + rng.uniform(-start_noise, start_noise, q_grip.size),
                              lower, upper)
         self.data.ctrl[self.ids] = q_grip
+        if self.path is not None:
+            self.path.y = q_grip.copy()
+            self.path.submit(self.data.time - self.path.lag, q_grip)
+            self.data.ctrl[self.ids] = self.path.setpoint(self.data.time)
         self.info = HandInfo(
             joints=tuple(n.split(":")[-1].removeprefix("A_") for n in grasp.controlled),
             lower=lower, upper=upper,
@@ -175,6 +195,23 @@ class MujocoHand(SimulatedHand):
         )
         self.in_hand = self.motion = None  # made from the final info (see _meters)
         return self.info
+
+    def _fit_grasp(self, grasp: Grasp, build, path) -> Grasp:
+        """``grasp`` moved onto the configured actuator profile when it was made for another
+        (:func:`~.actuators.transfer_commands`: the same static servo torques, so the same
+        squeeze); ``build(profile, grasp)`` compiles the scene for a profile."""
+        have, want = profile_of(grasp.scene), self.config.actuator
+        if have == want:
+            return grasp
+        m0, m1 = build(have, grasp), build(want, grasp)
+        ids = [m1.actuator(n).id for n in grasp.controlled]
+        ctrl, poses = transfer_commands(m0, m1, grasp.qpos, grasp.ctrl, ids, grasp.grip_poses)
+        log.warning("jacctl: grasp file %s was made for the actuator profile %r; its commands "
+                    "are moved to %r with the same static servo torques (a grasp made for it: "
+                    "jacctl grasp --hand ... --set hand.actuator=%s --out FILE)", path, have,
+                    want, want)
+        return Grasp(qpos=grasp.qpos, ctrl=ctrl, controlled=grasp.controlled,
+                     grip_poses=poses, scene={**grasp.scene, "actuator": want})
 
     def _idealise(self, model: mujoco.MjModel) -> None:
         """Apply the ``sim_*`` overrides of the scene's contact and servo settings."""
@@ -215,11 +252,14 @@ class MujocoHand(SimulatedHand):
         n = int(round((t - self.data.time) / dt))
         c = self.config
         t0, t1 = c.push_at, c.push_at + c.push_s
-        if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
+        quiet = t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1
+        if quiet and self.path is None:
             if n > 0:
                 mujoco.mj_step(self.model, self.data, nstep=n)
             return
-        for _ in range(n):  # step by step only while a push may start or end
+        for _ in range(n):  # step by step while a push may start or end or a servo path runs
+            if self.path is not None:
+                self.data.ctrl[self.ids] = self.path.setpoint(self.data.time)
             on = t0 <= self.data.time < t1
             self.data.xfrc_applied[self.pen_body, :3] = c.push_force if on else 0.0
             mujoco.mj_step(self.model, self.data)
@@ -260,11 +300,17 @@ class MujocoHand(SimulatedHand):
     def read(self):
         if self.paper_geom >= 0:
             self._record_ink()
-        return (self.data.actuator_length[self.ids].copy(),
+        q, v = (self.data.actuator_length[self.ids].copy(),
                 self.data.actuator_velocity[self.ids].copy())
+        return (q, v) if self.path is None else self.path.read(q, v)
 
     def command(self, q) -> None:
-        self.data.ctrl[self.ids] = q
+        """The joints' new setpoint: at once, or through the profile's servo path (bus
+        delay, encoder steps, backlash; :class:`~.actuators.CommandPath`)."""
+        if self.path is None:
+            self.data.ctrl[self.ids] = q
+        else:
+            self.path.submit(self.data.time, q)
         if self.in_hand is not None:  # from the start of tracking
             self.in_hand.add(self.data)
 

@@ -30,15 +30,19 @@ SCENE_KEYS = {
     "desk_top": (0.0, "height of the desk top (m, world)"),
     "friction": ([1.5, 0.01, 0.01], "pen friction: sliding, torsional, rolling (1, m, m)"),
     "condim": (6, "contact dimensionality of the pen (1, 3, 4 or 6)"),
-    "kp_scale": (10.0, "position servo stiffness x this, damping x its square root (1)"),
+    "kp_scale": (10.0, "position servo stiffness x this, damping x its square root, in "
+                       "the stiff actuator profile (1)"),
+    "actuator": ("stiff", "actuator profile: stiff (kp x kp_scale), asset (the model's own "
+                          "servos) or one the hand adds (jacctl_hands.mujoco.actuators)"),
     "impratio": (10.0, "frictional-to-normal impedance ratio (1)"),
     "noslip_iterations": (5, "noslip solver iterations (1)"),
     "timestep": (0.002, "physics time step (s)"),
     "self_collision": (False, "hand geoms also touch each other and the desk, not only "
                               "the pen"),
 }
-#: defaults of a described hand's scene; a grasp file's ``scene`` overrides them
-DEFAULT_SCENE = {k: v for k, (v, _) in SCENE_KEYS.items()}
+#: defaults of a described hand's scene; a grasp file's ``scene`` overrides them (no
+#: ``actuator``: a scene without one is ``stiff``, so the stiff grasp files stay as they were)
+DEFAULT_SCENE = {k: v for k, (v, _) in SCENE_KEYS.items() if k != "actuator"}
 #: names the scene adds; a hand model must not use them (remove or rename its own)
 SCENE_NAMES = ("pen", "pen_free", "pen_tip", "pen_top", "desk", "paper", "grasp")
 

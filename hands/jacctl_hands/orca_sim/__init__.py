@@ -21,6 +21,7 @@ from pathlib import Path
 from jacctl import Plugin, hookimpl, param
 
 from ..grasping.described import DescribedHandConfig, PackagedHand
+from .xc330 import PROFILE as XC330
 
 DATA = Path(__file__).parent / "grasp.json"
 
@@ -45,6 +46,7 @@ DESCRIPTION = dict(
     fingers=["right_index_ip", "right_middle_ip"],
     held={"right_ring_mcp_actuator": 1.2, "right_ring_pip_actuator": 1.2,
           "right_pinky_mcp_actuator": 1.2, "right_pinky_pip_actuator": 1.2},
+    actuators={"xc330": XC330},   # --set hand.actuator=xc330 (orca_sim/xc330.py)
     axes="xy",
     grasp=str(DATA),
     # the paper's ORCA held the pen in a sleeve ~4x its diameter: a 15 mm radius pen rolls

@@ -18,13 +18,16 @@ commanded. Ring and little fingers hold their grasp pose.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 from jacctl import Plugin, hookimpl, param
 
 from ..axes import axes_of
 from ..grasping.fingers import finger_names
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
 from .scene import CONTROLLED, WRIST, asset_dir
 from .scene import DATA_JSON as DATA
@@ -95,7 +98,7 @@ class ShadowHand(MujocoHand):
 
         squeeze = search.get("squeeze") or (None,)
         return make_grasp(squeeze[0], axes_of(config, note=False), log=log,
-                          fingers_only=config.fingers_only)
+                          fingers_only=config.fingers_only, actuator=config.actuator)
 
     def wrist(self) -> list[str]:
         return list(WRIST)
@@ -108,13 +111,21 @@ class ShadowHand(MujocoHand):
         from .scene import build_spec, pen_ends
 
         fingers = self.config.fingers_only
-        path = self.config.grasp or (DATA_FINGERS if fingers else DATA)
+        path = self.config.grasp or profile_grasp(DATA_FINGERS if fingers else DATA,
+                                                  self.config.actuator)
         grasp = Grasp.load(path)
         check_joint_set(path, grasp.controlled,
                         finger_names(CONTROLLED, WRIST) if fingers else CONTROLLED,
                         "hand shadow " + ("(fingers only, hand.fingers_only=true)" if fingers
                                           else "(wrist assisted, hand.fingers_only=false)"))
-        spec = build_spec(data_json=str(path))
+        dj = json.loads(Path(path).read_text())
+
+        def build(profile, g):
+            return build_spec(data_json=dict(dj, ctrl=list(g.ctrl)),
+                              scene={"actuator": profile})
+
+        grasp = self._fit_grasp(grasp, lambda p, g: build(p, g).compile(), path)
+        spec = build(self.config.actuator, grasp)
         if self.config.markers:
             # the shared placement (camera and board chosen from the scene); the marker
             # stays on the pen's top end with the 0.5 g per geom this hand was tuned with

@@ -13,8 +13,9 @@ nothing is copied into this repository.  The scene:
   a site ``paper`` at the centre of its top face (writing is in the air),
 * contact settings that hold a tripod grip: elliptic cones, condim 6 on the
   pen, sliding friction 1.5, torsional/rolling 0.01, impratio 10,
-  noslip_iterations 5, position servos stiffened (shipped grasp: fingers kp x20,
-  wrist x4; the asset's kp 1 fingers lag the commands by 0.1-0.3 s),
+  noslip_iterations 5, position servos stiffened (actuator profile ``stiff``, the shipped
+  grasp: fingers kp x20, wrist x4; the asset's kp 1 fingers lag the commands by 0.1-0.3 s;
+  profile ``asset``: the model's own),
 * a keyframe ``grasp`` (if the grasp data are given / found in ``shadow/grasp.json``).
 
 The pen sites, desk and contact options are the shared ones of
@@ -36,6 +37,7 @@ import numpy as np
 
 from jacctl import JacctlError
 
+from ..mujoco.actuators import apply_profile, profile_of
 from ..mujoco.scene import add_desk, add_keyframe, add_pen_sites, set_contact_options, \
     stiffen_servos
 from ..rotations import mat_from_quat
@@ -124,9 +126,11 @@ def build_spec(data_json=None, scene: dict | None = None) -> mujoco.MjSpec:
     mount.quat = np.asarray(sc["mount_quat"], float)
     mount.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
 
-    # servos stiffer: fingers kp x finger_kp_scale, wrist kp x wrist_kp_scale
+    # servos (scene key actuator): stiff = fingers kp x finger_kp_scale, wrist kp x
+    # wrist_kp_scale; asset = the model's own (kp 1 fingers, 5 wrist)
     k, kw = float(sc["finger_kp_scale"]), float(sc.get("wrist_kp_scale", 1.0))
-    stiffen_servos(spec, lambda a: k if a.name.startswith(FINGER_PREFIXES) else kw, damp=False)
+    apply_profile(spec, profile_of(sc), lambda sp: stiffen_servos(
+        sp, lambda a: k if a.name.startswith(FINGER_PREFIXES) else kw, damp=False), {}, "shadow")
 
     # pen: free body, capsule along local z, tip at -z end
     R, L = float(sc["pen_radius"]), float(sc["pen_length"])
