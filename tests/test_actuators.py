@@ -173,3 +173,23 @@ def test_check_step_response_is_slower_on_the_models_own_servos():
         rises[profile] = [r["rise_s"] if r["rise_s"] is not None else np.inf for r in rows]
     assert np.median(rises["stiff"]) < 0.05
     assert np.median(rises["asset"]) > 1.5 * np.median(rises["stiff"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,profile", [("wuji", "asset"), ("orca-sim", "asset"),
+                                          ("orca-sim", "xc330")])
+def test_a_grasp_made_for_a_soft_profile_holds_with_it(name, profile):
+    """The shipped grasp_<profile>.json is picked by the profile, was made for its
+    servos, and holds through a hold and the excitation sweep in that profile's scene."""
+    from jacctl_hands import api as G
+
+    hand = jacctl.PluginManager().build("hand", name, dict(actuator=profile, markers=False))
+    desc = hand.description()
+    path = hand._grasp_file(desc)
+    assert path.name == f"grasp_{profile}.json"
+    dj = json.loads(path.read_text())
+    assert dj["scene"]["actuator"] == profile
+    rep = G.validate(G.Scene(desc, dj["scene"]), dj, quick=True, circle_s=0)
+    assert rep["hold"]["held"] and rep["hold"]["drift_mm"] < 1.0, rep
+    sweep = rep["sweep"][0]
+    assert sweep["held"] and sweep["steps_without_full_grip"] < 45, rep

@@ -12,7 +12,11 @@ hand, a constant for ``wuji`` and ``orca-sim``). From it this module
    between the fingers, the pen clear of every other hand geom (least squares);
 3. mounts the hand so the pen hangs vertically, tip down above the desk
    (:func:`~.settle.mount_for`), squeezes (commands = IK angles + K^-1 J_c^T f) while the pen
-   is held kinematically, releases it and lets everything settle (:func:`~.settle.settle`);
+   is held kinematically, releases it and lets everything settle (:func:`~.settle.settle`),
+   with the ``stiff`` servos; for another actuator profile (scene ``actuator``) the settled
+   grip's static servo torques are then given to that profile's servos (commands =
+   length + torque / K of the profile) and it settles again (:func:`resettle`), so the
+   squeeze is the same force whatever the servo;
 4. measures the settled command-space Jacobian (finite differences of the settled
    tip under +-delta commands) and makes six small grasp-preserving grip poses
    q0 + J^T (J J^T)^-1 dx (:mod:`.poses`);
@@ -30,11 +34,15 @@ runs it (:mod:`.command`), through the hand's classmethod ``make_grasp``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
+
+from ..mujoco.actuators import profile_of, transfer_commands
 
 from ..rotations import mat_from_quat, mul_quat, quat_about_z
 from .description import SEARCH, HandDescription
@@ -87,6 +95,16 @@ def _candidate(desc: HandDescription, S: Scene, d, ctrl, squeeze: float, p: dict
     return dj, sv
 
 
+def resettle(S_from, S_to, d, ctrl, settle_s: float = 3.0):
+    """A settled grasp moved onto another scene's servos with the same static torques
+    (:func:`~jacctl_hands.mujoco.actuators.transfer_commands`), settled there for
+    ``settle_s``. -> (scene, data, ctrl)."""
+    ctrl, _ = transfer_commands(S_from.m, S_to.m, d.qpos.copy(), ctrl, S_to.ids)
+    d2 = S_to.data(d.qpos.copy(), ctrl)
+    mujoco.mj_step(S_to.m, d2, nstep=int(settle_s / S_to.m.opt.timestep))
+    return S_to, d2, ctrl
+
+
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     """Search, settle, grip poses, validate: the grasp file's content (best candidate).
 
@@ -94,6 +112,11 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     ``validation.passed`` False (so ``jacctl grasp`` can write and picture it)."""
     p = {**SEARCH, **desc.search, **search}
     t0 = time.time()
+    profile = profile_of(desc.scene)
+    # squeeze and settle with the stiff servos; another profile then gets the same
+    # static torques through its own servos (transfer_commands) and settles again
+    stiff = desc if profile == "stiff" else dataclasses.replace(
+        desc, scene={k: v for k, v in desc.scene.items() if k != "actuator"})
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
@@ -102,19 +125,22 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}")
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
-        S = Scene(desc, sc)
+        S = Scene(stiff, sc)
         qpos = transform_qpos(S, ik["qpos"], ik, pos, quat, tip_offset)
         base = S.default_ctrl()
         for a in S.ids:
             base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
         for squeeze in p["squeeze"]:
             d, ctrl = settle(S, qpos, base, float(squeeze))
-            if not S.held(d):
+            Sq = S
+            if profile != "stiff" and S.held(d):
+                Sq, d, ctrl = resettle(S, Scene(desc, sc), d, ctrl)
+            if not Sq.held(d):
                 log(f"    squeeze {squeeze} N: pen not held after settling "
                     f"(fingertips touching: {S.touching(d)})")
-                dropped = (S, d, ctrl, squeeze)
+                dropped = (Sq, d, ctrl, squeeze)
                 continue
-            dj, sv = _candidate(desc, S, d, ctrl, squeeze, p)
+            dj, sv = _candidate(desc, Sq, d, ctrl, squeeze, p)
             Sk = Scene(desc, dj["scene"])
             rep = validate(Sk, dj)
             lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])

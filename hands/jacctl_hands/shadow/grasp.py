@@ -144,22 +144,25 @@ def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0,
     servos are then stiffened to ``finger_kp_scale`` / ``wrist_kp_scale`` with the
     same commands, which raises the grip force accordingly (bounded by the
     actuators' force ranges) and shortens the servo lag the estimator sees.
-    Another ``actuator`` profile (``asset``) squeezes with its own servos throughout
-    (``squeeze`` N per contact through their kp) and is not stiffened.
+    Another ``actuator`` profile (``asset``) then gets the settled grip's static servo
+    torques through its own servos and settles again
+    (:func:`jacctl_hands.grasping.pipeline.resettle`).
     """
     ik = ik_grip()
     sc = dict(DEFAULT_SCENE)
-    if actuator != "stiff":
-        sc["actuator"] = actuator
     sc["tip_sign"] = 1.0            # tip on the index/thumb side, forearm above
     pos, quat, _ = mount_from_grip(ik["grip"], ik["axis"], sc["tip_sign"],
                                    sc["tip_offset"], tip_world=(0, 0, tip_gap))
     sc.update(mount_pos=pos.tolist(), mount_quat=quat.tolist(), desk_top=0.0)
     m, d, ctrl = settle_grasp(sc, ik, squeeze=squeeze)
-    if actuator == "stiff":
-        sc.update(finger_kp_scale=finger_kp_scale, wrist_kp_scale=wrist_kp_scale)
+    sc.update(finger_kp_scale=finger_kp_scale, wrist_kp_scale=wrist_kp_scale)
     S = ShadowScene(sc)
     sc, S, d = remount_tip_below_wrist(S.m, S.data(d.qpos.copy(), ctrl), sc)
+    if actuator != "stiff":   # the same static torques through the profile's servos
+        from ..grasping.pipeline import resettle
+
+        sc = dict(sc, actuator=actuator)
+        S, d, _ = resettle(S, ShadowScene(sc), d, d.ctrl.copy())
     qpos, ctrl = d.qpos.copy(), d.ctrl.copy()
     ids = S.ids
     J = command_jacobian(S, qpos, ctrl)
