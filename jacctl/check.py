@@ -13,7 +13,8 @@ every poll, as the control loop does. A joint passes when
 
 Then, with ``--step`` (0.02 rad by default; 0 skips it), each joint's step response
 under the grip's load (:func:`step_response`): from the grip, the joint alone is
-commanded a small step at once, and the command is held while the joint is read; the
+commanded a small step at once, and the command is held while the joint is read (for
+``--window`` s, or until no joint moves 1 % of the step in 0.1 s); the
 check prints the 63 % rise time (the first reading at 63 % of the step, interpolated
 between reads) and the fraction of the step reached at the end of the window, per joint
 and as medians (a joint that never reaches 63 % prints ``never`` and counts as the
@@ -46,6 +47,7 @@ from .plugins import PluginManager
 POLL_S = 0.01  # command / read interval while a joint moves (s)
 SIM_POLL_S = 0.002  # read interval of the step response on a simulated hand (s)
 RISE = 1.0 - np.exp(-1.0)  # the 63 % of a first-order lag's time constant
+SETTLE_S, SETTLED = 0.1, 0.01  # a step is over once no joint moved 1 % of it in 0.1 s
 STABLE_READS = 3  # consecutive in-tolerance reads that count as arrived
 
 
@@ -142,9 +144,10 @@ def _rise(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
 
 def step_response(hand: Hand, step: float, window: float, echo=click.echo) -> list[dict]:
     """Each joint in turn: from the grip, command ``step`` rad (toward the side with more
-    room) at once, hold it ``window`` s reading the joint, command the grip again and
-    wait as long. One row per joint: ``rise_s`` (63 % rise, None if never), ``fraction``
-    (of the step reached at the end), printed with the medians."""
+    room) at once, hold it reading the joint for ``window`` s or until the joints settle,
+    command the grip again and wait as long. One row per joint: ``rise_s`` (63 % rise,
+    None if never), ``fraction`` (of the step reached at the end), printed with the
+    medians."""
     info = hand.info
     sim = isinstance(hand, SimulatedHand)
     dt = SIM_POLL_S if sim else POLL_S
@@ -152,14 +155,19 @@ def step_response(hand: Hand, step: float, window: float, echo=click.echo) -> li
     base = np.clip(np.asarray(info.q_grip, float), info.lower, info.upper)
 
     def hold(cmd, joint=None, s=step):
+        """Command ``cmd`` until ``window`` passes or the joints settle (no joint moved
+        more than ``SETTLED`` of the step over the last ``SETTLE_S``)."""
         t0, q0 = clock(), hand.read()[0]
-        ts, ys = [], []
+        ts, qs = [], []
         while clock() - t0 < window:
             hand.command(cmd)
             _wait(hand, dt)
-            q = hand.read()[0]
             ts.append(clock() - t0)
-            ys.append((q[joint] - q0[joint]) / s if joint is not None else 0.0)
+            qs.append(hand.read()[0])
+            back = np.searchsorted(ts, ts[-1] - SETTLE_S, side="right") - 1
+            if back >= 0 and np.max(np.abs(qs[-1] - qs[back])) < SETTLED * step:
+                break
+        ys = [(q[joint] - q0[joint]) / s for q in qs] if joint is not None else []
         return np.array(ts), np.array(ys)
 
     hold(base)
