@@ -144,7 +144,8 @@ class MujocoHand(SimulatedHand):
         if self.config.fingers_only and not self.wrist():
             log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
-        check_profile(self.config.actuator, type(self).__name__, self.profiles())
+        check_profile(self.config.actuator, getattr(self, "plugin_name", type(self).__name__),
+                      self.profiles())
         model, grasp = self._build()
         self._idealise(model)
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
