@@ -5,7 +5,7 @@ Each finger joint j is driven by one servo through a tendon on a spool. G_j, the
 rotation per joint rotation, comes from orca-core's own model config (the installed
 ``orca_core/models/v2/orcahand-right/config.yaml``): the servo travel between the joint's
 hardstops (``joint_motor_travel_v21``, deg) over the joint's range (``joint_roms``, deg);
-G is 0.71 (index abduction) .. 1.12 (index MCP). A servo quantity x_s becomes, at the joint:
+G is 0.71 (index abduction) .. 1.14 (ring MCP). A servo quantity x_s becomes, at the joint:
 angle x_s / G, speed x_s / G, torque x_s G, stiffness and damping x_s G^2, inertia x_s G^2.
 
 The servo (XC330-M288-T datasheet, ROBOTIS e-manual, 5.0 V):
