@@ -41,13 +41,13 @@ class ServoPath:
     """The command path of a profile, per controlled joint (joint units, rad).
 
     delay: seconds from ``command`` to the servo's setpoint (rounded to the physics step);
-    step: encoder resolution at the joint (setpoint and reading are multiples of it);
-    vstep: velocity reading resolution at the joint (rad/s);
+    step: encoder resolution at the joint (setpoint and position reading are multiples of
+    it; the velocity reading stays the simulator's, as a driver that differentiates and
+    filters the positions gets a smooth one);
     backlash: width of the play between the servo and the joint (rad)."""
 
     delay: float
     step: np.ndarray
-    vstep: np.ndarray
     backlash: np.ndarray
 
 
@@ -94,7 +94,7 @@ class CommandPath:
     the newest command at least ``delay`` old, rounded to the encoder ``step``, through a
     play operator of width ``backlash`` (the joint follows the servo only once the servo
     has taken up the slack): y <- clip(y, u - b/2, u + b/2). ``read(q, v)`` quantizes a
-    joint reading as the encoder and the velocity register do."""
+    joint position reading as the encoder does."""
 
     def __init__(self, path: ServoPath, q0, dt: float):
         self.p, self.dt = path, float(dt)
@@ -116,8 +116,7 @@ class CommandPath:
         return self.y
 
     def read(self, q, v) -> tuple[np.ndarray, np.ndarray]:
-        return (np.round(np.asarray(q) / self.p.step) * self.p.step,
-                np.round(np.asarray(v) / self.p.vstep) * self.p.vstep)
+        return np.round(np.asarray(q) / self.p.step) * self.p.step, np.asarray(v)
 
 
 def position_servos(m: mujoco.MjModel) -> np.ndarray:

@@ -24,7 +24,8 @@ The servo (XC330-M288-T datasheet, ROBOTIS e-manual, 5.0 V):
 * rotor and gear inertia, Coulomb and viscous friction at the output: BAM's identified
   XL330-M288-T (the same 288:1 gear train; Duclusaud et al., "Extended Friction Models for
   the Physics Simulation of Servo Actuators", arXiv 2410.08650, model m1, parameters as
-  published with the ``better-actuator-models`` package): armature 0.0018 kg m^2,
+  published with the ``better-actuator-models`` package, 1.0.2 ``bam/params/xl330/m1.json``,
+  rounded): armature 0.0018 kg m^2,
   Coulomb friction 0.0128 N m (joint frictionloss), viscous 0.0037 N m s/rad (added to
   the joint damping). BAM's code is not used; its m2-m6 load-dependent friction is not
   modelled;
@@ -33,8 +34,10 @@ The servo (XC330-M288-T datasheet, ROBOTIS e-manual, 5.0 V):
 
 The command path (:class:`jacctl_hands.mujoco.actuators.CommandPath`):
 
-* encoder: 12 bit, 4096 pulses per turn: setpoint and reading in steps of
-  2 pi / 4096 / G at the joint; velocity register 0.229 rev/min per unit;
+* encoder: 12 bit, 4096 pulses per turn: setpoint and position reading in steps of
+  2 pi / 4096 / G at the joint (the velocity reading is not quantized: jacctl's ORCA driver
+  differentiates and low-pass filters the positions rather than reading the servo's
+  velocity register);
 * backlash 0.25 deg at the servo horn (ROBOTIS' figure for its X-series metal gears),
   0.25 deg / G at the joint, as a play between the servo's setpoint and the joint;
 * bus delay: one Dynamixel Protocol 2.0 sync write of the 17 goal positions
@@ -67,7 +70,6 @@ PULSES = 4096                             # encoder pulses per turn (datasheet)
 P_GAIN_TABLE = 1100                       # Position P Gain, control table default
 PWM_LIMIT = 885                           # PWM Limit, control table default (= 100 %)
 BACKLASH_DEG = 0.25                       # at the horn (ROBOTIS, X-series metal gears)
-VELOCITY_UNIT = 0.229 * 2 * np.pi / 60    # rad/s per unit of Present Velocity
 ARMATURE = 0.0018                         # kg m^2 at the output (BAM, XL330-M288-T, m1)
 COULOMB = 0.0128                          # N m (BAM m1)
 VISCOUS = 0.0037                          # N m s/rad (BAM m1)
@@ -151,7 +153,7 @@ def path(m: mujoco.MjModel, ids) -> ServoPath:
         g.append(r)
     g = np.array(g)
     return ServoPath(delay=bus_delay(), step=2 * np.pi / PULSES / g,
-                     vstep=VELOCITY_UNIT / g, backlash=np.radians(BACKLASH_DEG) / g)
+                     backlash=np.radians(BACKLASH_DEG) / g)
 
 
 PROFILE = Profile("xc330", "Dynamixel XC330-M288 finger servos through the ORCA tendons",
