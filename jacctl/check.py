@@ -69,8 +69,9 @@ def move(hand: Hand, info, q_cmd: np.ndarray, target: np.ndarray, tolerance: flo
 def _resolve(hand_name: str, mock: bool, sets: tuple[str, ...]):
     values = cfgmod.parse_set(sets)
     other = sorted(set(values) - {"hand"})
-    if other:
-        raise JacctlError(f"jacctl check takes only --set hand.<field>=...; got {other[0]}.*")
+    if other:  # the same options as `jacctl run` (a `jacctl serve` connect line): not ours
+        click.echo(f"jacctl check: ignoring --set {', '.join(k + '.*' for k in other)} "
+                   "(the check uses the hand only)", err=True)
     plugin = PluginManager().get("hand", hand_name)
     hand_values = dict(values.get("hand", {}))
     if mock:

@@ -144,6 +144,7 @@ class OrcaHand(Hand):
             msg = _one_line(msg).removeprefix("Connection failed on auto: ")
             raise JacctlError(f"no ORCA hand found ({msg}); connect it, set hand.port=... if "
                               "auto-detection fails, or use hand.mock=true")
+        _poll_gently(orca)
         absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
         if absent:
             with _quiet():
@@ -346,6 +347,24 @@ class OrcaHand(Hand):
             self._stop.set()
             self._thread.join(2.0)
             self._thread = None
+
+
+#: how long one serial read may wait for bytes (s); see :func:`_poll_gently`
+RX_POLL_S = 0.002
+
+
+def _poll_gently(orca) -> None:
+    """Let the SDK's serial reads wait for bytes instead of spinning.
+
+    dynamixel-sdk opens the port with ``timeout=0`` and polls it in a loop until a status
+    packet is complete or its packet timeout (~34 ms) passes: one core busy for every
+    transaction. On a small machine that core is taken from whatever answers (on the
+    virtual hand, the servos themselves: reads timed out and the 100 Hz stream ran at
+    ~27 Hz). A read that waits up to ``RX_POLL_S`` for the bytes it asks for returns as soon
+    as they arrive, so the SDK's own timeout logic is unchanged."""
+    ser = getattr(getattr(orca.motor_client, "port_handler", None), "ser", None)
+    if ser is not None and getattr(ser, "timeout", None) == 0:
+        ser.timeout = RX_POLL_S
 
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()

@@ -1,0 +1,108 @@
+"""The virtual hand's process: plant, bus on a pty, webcam, the files, and their options."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from jacctl import JacctlError, PluginManager, build_config, parse_set
+
+from .bus import Bus, Faults, PtyPort
+from .files import bundled_config, write_camera_files, write_hand_files
+from .plant import FellBehind, Plant
+from .webcam import Webcam
+
+
+class Server:
+    def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
+                 http_port, fault: dict, torque_off: bool, seed: int):
+        import sys
+
+        from jacctl_plugins.aruco.sensor import model_geometry
+
+        sys.setswitchinterval(5e-4)  # the bus thread answers within the SDK's 34 ms
+        values = parse_set(sets)
+        other = sorted(set(values) - {"hand"})
+        if other:
+            raise JacctlError(f"jacctl serve takes only --set hand.<field>=...; got {other[0]}.*")
+        plugin = PluginManager().get("hand", hand_name)
+        cfg = build_config(plugin.factory.Config, dict(values.get("hand", {}), markers=True),
+                           "hand")
+        self.hand = plugin.factory(cfg)
+        self.hand.open(np.random.default_rng(seed))
+        self.recommended = plugin.factory.recommended(cfg)
+        m = self.hand.model
+        core, _ = bundled_config()
+        self.plant = Plant(self.hand, core, seed)
+        self.bus = Bus(self.plant.servos, Faults(
+            silent=fault["silent"], corrupt=fault["corrupt"], truncate=fault["truncate"],
+            garble_from=fault["garble_from"], unplug_at=fault["unplug_at"], seed=seed))
+        if not torque_off:  # holding the pen, as the last run left it: goal = the grasp
+            for s in self.plant.servos:
+                mo = self.plant.motors[s.id]
+                s.table[116:120] = self.plant._ticks(
+                    mo.motor_of(float(self.hand.data.ctrl[mo.act])))
+                s.table[11] = 5  # current-based position, orca-core's mode
+                s.table[64] = 1
+                self.plant._apply(s)
+        self.port = PtyPort(self.bus, self.plant.lock)
+        self.folder = folder
+        write_hand_files(folder, self.plant, self.port.path, core)
+
+        g = model_geometry(m)
+        self.geometry = g
+        if look == "collision":  # the collision meshes, made visible, stand in for the hand
+            group1 = m.geom_group == 1
+            m.geom_rgba[group1] = [0.75, 0.75, 0.78, 1.0]
+            groups = [1, 1, 0, 0, 0, 0]
+        else:
+            groups = g["camera"].get("geomgroup")
+        m.vis.quality.offsamples = 0  # no multisampling: 4x costs ~2x per frame on llvmpipe
+        self.cam = Webcam(self.plant, g["camera"]["name"], width, height, fps, noise, blur,
+                          groups, freeze_at=fault["freeze_at"], slow_at=fault["slow_at"],
+                          slow_rate=fault["slow_rate"], seed=seed)
+        try:
+            self.cam.start()
+        except RuntimeError as exc:
+            raise JacctlError(str(exc)) from None
+        self.http_port = self.cam.serve(http_port)
+        desk = {d["id"]: d for d in g["desk"]}
+        c = [np.mean(desk[i]["corners"], axis=0) for i in sorted(desk)]
+        self.spacing = float(np.linalg.norm(c[1] - c[0]))
+        self.intrinsics, self.tip = write_camera_files(
+            folder, self.cam.K, (width, height), g["pen"]["tip_offset"], g["pen"]["id"],
+            g["pen"]["size"])
+        self.width, self.height, self.fps = width, height, fps
+        self.stop = threading.Event()
+        self.port.start()
+
+    def connect_options(self) -> list[str]:
+        g = self.geometry
+        desk = sorted(d["id"] for d in g["desk"])
+        sizes = {d["size"] for d in g["desk"]}
+        opts = {
+            "hand.port": self.port.path, "hand.folder": str(self.folder),
+            "sensor.source": "webcam",
+            "sensor.device": f"http://127.0.0.1:{self.http_port}/stream.mjpg",
+            "sensor.width": self.width, "sensor.height": self.height,
+            "sensor.rate": f"{self.fps:g}", "sensor.intrinsics": str(self.intrinsics),
+            "sensor.tip_file": str(self.tip), "sensor.dictionary": g["dictionary"],
+            "sensor.desk_ids": ",".join(str(i) for i in desk),
+            "sensor.pen_id": g["pen"]["id"], "sensor.desk_marker_size": sizes.pop(),
+            "sensor.desk_spacing": f"{self.spacing:.6g}",
+            "sensor.pen_marker_size": g["pen"]["size"],
+        }
+        return [f"--set {k}={v}" for k, v in opts.items()]
+
+    def run(self, max_lag: float) -> None:
+        try:
+            self.plant.run(self.stop, max_lag)
+        except FellBehind as exc:
+            raise JacctlError(str(exc)) from None
+
+    def close(self) -> None:
+        self.stop.set()
+        self.cam.close()
+        self.port.close()

@@ -1,0 +1,163 @@
+"""A virtual webcam: the desk camera rendered at a webcam's size and rate, served as an
+MJPEG stream over HTTP (``multipart/x-mixed-replace``, what IP cameras serve and what
+OpenCV's ``VideoCapture`` opens from a URL through FFmpeg).
+
+The render thread owns the GL context: every ``1 / rate`` s of wall time it copies the
+scene under the plant's lock (``update_scene``, ~1 ms), renders and degrades it outside
+the lock (blur, noise: the sensor's webcam-like defaults), encodes a JPEG and hands it to
+every connected client. A client that is slow to read gets the newest frame next (frames
+in between are skipped, as a webcam driver with one buffer does), and the socket's send
+buffer is kept small so frames do not queue in the kernel.
+
+Faults: ``freeze_at`` (no frames from then on; the connection stays open), ``slow_at`` /
+``slow_rate`` (the rate drops, e.g. to 5 fps).
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+import cv2
+import numpy as np
+
+BOUNDARY = "jacctlframe"
+
+
+class Webcam:
+    def __init__(self, plant, camera: str, width: int, height: int, rate: float,
+                 noise: float, blur: float, geomgroup=None, quality: int = 90,
+                 freeze_at: float = -1.0, slow_at: float = -1.0, slow_rate: float = 5.0,
+                 seed: int = 0):
+        self.plant, self.camera = plant, camera
+        self.width, self.height, self.rate = width, height, rate
+        self.noise, self.blur, self.geomgroup, self.quality = noise, blur, geomgroup, quality
+        self.freeze_at, self.slow_at, self.slow_rate = freeze_at, slow_at, slow_rate
+        self.rng = np.random.default_rng(seed)
+        self.cond = threading.Condition()
+        self.frame: tuple[int, float, bytes] | None = None  # (index, capture time, jpeg)
+        self.stop = threading.Event()
+        self.ready = threading.Event()
+        self.error: str | None = None
+        self.render_s: list[float] = []
+        self.late = 0
+        self.sent = 0
+        self.K = None
+        self.stamps: list[float] = []  # capture times of the last frames
+
+    # -------------------------------------------------------------- render
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self._run, name="webcam", daemon=True)
+        self.thread.start()
+        self.ready.wait(60)
+        if self.error:
+            raise RuntimeError(self.error)
+
+    def _run(self) -> None:
+        from jacctl_plugins.aruco.camera import MujocoCameraSource
+
+        try:
+            src = MujocoCameraSource(self.plant.hand, self.camera, self.width, self.height,
+                                     self.noise, self.blur, self.rng, gray=False,
+                                     geomgroup=self.geomgroup)
+            src.open()
+        except Exception as exc:  # noqa: BLE001 - reported by start()
+            self.error = f"the virtual webcam cannot render: {exc}"
+            self.ready.set()
+            return
+        self.K = src.intrinsics[0]
+        self.ready.set()
+        t0 = time.monotonic()
+        k, next_t = 0, t0
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if now < next_t:
+                time.sleep(next_t - now)
+                continue
+            el = now - t0
+            if 0 <= self.freeze_at <= el:
+                time.sleep(0.05)
+                continue
+            rate = self.slow_rate if 0 <= self.slow_at <= el else self.rate
+            t_r = time.perf_counter()
+            with self.plant.lock:
+                src.renderer.update_scene(self.plant.data, camera=src.cam_id,
+                                          scene_option=src.option)
+                t_cap = time.monotonic()  # the exposure: the state copied now
+            rgb = src.renderer.render()
+            img = src.degrade(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            self.render_s.append(time.perf_counter() - t_r)
+            del self.render_s[:-1000]
+            self.stamps.append(t_cap)
+            del self.stamps[:-200]
+            with self.cond:
+                self.frame = (k, t_cap, jpg.tobytes())
+                self.cond.notify_all()
+            k += 1
+            next_t += 1.0 / rate
+            if time.monotonic() > next_t:  # the render took longer than a frame period
+                self.late += 1
+                next_t = time.monotonic()
+        src.close()
+
+    def sent_rate(self, window: float = 5.0) -> float:
+        """Frames made per second over the last ``window`` s."""
+        now = time.monotonic()
+        recent = [t for t in self.stamps if now - t <= window]
+        return len(recent) / window if recent else 0.0
+
+    def next_frame(self, after: int, timeout: float = 1.0):
+        with self.cond:
+            self.cond.wait_for(lambda: self.frame is not None and self.frame[0] > after
+                               or self.stop.is_set(), timeout)
+            return self.frame
+
+    # ---------------------------------------------------------------- http
+    def serve(self, port: int = 0) -> int:
+        cam = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args):
+                pass
+
+            def do_GET(self):
+                if self.path.split("?")[0] not in ("/", "/stream.mjpg"):
+                    self.send_error(404)
+                    return
+                self.connection.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 16)
+                self.send_response(200)
+                self.send_header("Content-Type",
+                                 f"multipart/x-mixed-replace; boundary={BOUNDARY}")
+                self.send_header("Cache-Control", "no-cache")
+                self.end_headers()
+                last = -1
+                try:
+                    while not cam.stop.is_set():
+                        f = cam.next_frame(last)
+                        if f is None or f[0] <= last:
+                            continue
+                        last, t_cap, jpg = f
+                        self.wfile.write(
+                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
+                            f"Content-Length: {len(jpg)}\r\n"
+                            f"X-Timestamp: {t_cap:.6f}\r\n\r\n".encode() + jpg + b"\r\n")
+                        cam.sent += 1
+                except (BrokenPipeError, ConnectionResetError, OSError):
+                    return
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        self.httpd.daemon_threads = True
+        threading.Thread(target=self.httpd.serve_forever, name="webcam-http",
+                         daemon=True).start()
+        return self.httpd.server_address[1]
+
+    def close(self) -> None:
+        self.stop.set()
+        with self.cond:
+            self.cond.notify_all()
+        if getattr(self, "httpd", None) is not None:
+            self.httpd.shutdown()
+            self.httpd.server_close()
