@@ -15,6 +15,10 @@ from .plant import FellBehind, Plant
 from .webcam import Webcam
 
 
+#: the plugins `jacctl run` uses by default, whose gains the connect line carries
+DEFAULT_PLUGINS = {"estimator": ("rls",), "controller": ("damped-pinv",)}
+
+
 class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int):
@@ -94,6 +98,11 @@ class Server:
             "sensor.desk_spacing": f"{self.spacing:.6g}",
             "sensor.pen_marker_size": g["pen"]["size"],
         }
+        for key, fields in self.recommended.items():  # the simulated hand's tuned gains
+            kind = key.split(".")[0]
+            if kind in ("estimator", "controller"):
+                opts.update({f"{kind}.{f}": f"{v:g}" for f, v in fields.items()
+                             if key.split(".")[1] in DEFAULT_PLUGINS[kind]})
         return [f"--set {k}={v}" for k, v in opts.items()]
 
     def run(self, max_lag: float) -> None:

@@ -2,7 +2,8 @@
 MJPEG stream over HTTP (``multipart/x-mixed-replace``, what IP cameras serve and what
 OpenCV's ``VideoCapture`` opens from a URL through FFmpeg).
 
-The render thread owns the GL context: every ``1 / rate`` s of wall time it copies the
+The render thread owns the GL context and runs at ``nice`` 10 (it and the rasteriser
+threads Mesa starts from it), so the bus thread answers first: every ``1 / rate`` s of wall time it copies the
 scene under the plant's lock (``update_scene``, ~1 ms), renders and degrades it outside
 the lock (blur, noise: the sensor's webcam-like defaults), encodes a JPEG and hands it to
 every connected client. A client that is slow to read gets the newest frame next (frames
@@ -15,6 +16,7 @@ Faults: ``freeze_at`` (no frames from then on; the connection stays open), ``slo
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 import time
@@ -30,12 +32,13 @@ class Webcam:
     def __init__(self, plant, camera: str, width: int, height: int, rate: float,
                  noise: float, blur: float, geomgroup=None, quality: int = 90,
                  freeze_at: float = -1.0, slow_at: float = -1.0, slow_rate: float = 5.0,
-                 seed: int = 0):
+                 seed: int = 0, nice: int = 10):
         self.plant, self.camera = plant, camera
         self.width, self.height, self.rate = width, height, rate
         self.noise, self.blur, self.geomgroup, self.quality = noise, blur, geomgroup, quality
         self.freeze_at, self.slow_at, self.slow_rate = freeze_at, slow_at, slow_rate
         self.rng = np.random.default_rng(seed)
+        self.nice = nice
         self.cond = threading.Condition()
         self.frame: tuple[int, float, bytes] | None = None  # (index, capture time, jpeg)
         self.stop = threading.Event()
@@ -58,6 +61,10 @@ class Webcam:
     def _run(self) -> None:
         from jacctl_plugins.aruco.camera import MujocoCameraSource
 
+        try:  # below the bus and the physics (Linux: per thread; Mesa's threads inherit it)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.nice)
+        except (AttributeError, OSError):
+            pass
         try:
             src = MujocoCameraSource(self.plant.hand, self.camera, self.width, self.height,
                                      self.noise, self.blur, self.rng, gray=False,

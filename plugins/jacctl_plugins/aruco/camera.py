@@ -222,12 +222,15 @@ class WebcamSource(CameraSource):
         * "driver": a live device whose timestamp is on the monotonic clock (V4L2 buffer
           timestamps are ``CLOCK_MONOTONIC``, taken at the start of the frame's transfer):
           used as is;
+        * a network stream (``http://...``, an IP camera): its position is the demuxer's
+          guess from an assumed frame rate (FFmpeg's MJPEG: 25 fps), not a clock, so it
+          is never used: "grab";
         * "file": a video file's position, mapped onto the clock at the first frame;
         * "grab": no usable timestamp: the grab time minus ``delay`` (the estimated
           exposure-to-grab latency, ``sensor.latency``).
         """
         dev = self._device()
-        live = isinstance(dev, int) or dev.startswith("/dev/")
+        live = isinstance(dev, int) or dev.startswith("/dev/") or _is_stream(dev)
         if ms and ms > 0:
             if live and 0 <= now - ms / 1e3 < 1.0 and ms / 1e3 > self._last_t:
                 return ms / 1e3, "driver"
@@ -247,6 +250,11 @@ class WebcamSource(CameraSource):
         if self.cap is not None:
             self.cap.release()
             self.cap = None
+
+
+def _is_stream(dev) -> bool:
+    """A network stream's URL (an IP camera, or ``jacctl serve``'s webcam)."""
+    return isinstance(dev, str) and "://" in dev
 
 
 # --- MuJoCo ----------------------------------------------------------------------------
