@@ -50,6 +50,12 @@ def parse_faults(specs) -> dict:
     return out
 
 
+def _daemon_timer(delay: float, fn, *args) -> None:
+    t = threading.Timer(delay, fn, args)
+    t.daemon = True  # an exit never waits for it
+    t.start()
+
+
 def _status(server, t0) -> str:
     p, cam, bus = server.plant, server.cam, server.bus
     fps = cam.sent_rate()
@@ -113,14 +119,14 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, http_p
     sys.stdout.flush()
     t0 = time.monotonic()
     if fault["kill_at"] >= 0:
-        threading.Timer(fault["kill_at"], os.kill, (os.getpid(), signal.SIGKILL)).start()
+        _daemon_timer(fault["kill_at"], os.kill, os.getpid(), signal.SIGKILL)
     if status_every > 0:
         def report():
             while not server.stop.wait(status_every):
                 click.echo(_status(server, t0), err=True)
         threading.Thread(target=report, daemon=True).start()
     if duration > 0:
-        threading.Timer(duration, server.stop.set).start()
+        _daemon_timer(duration, server.stop.set)
     code = 0
     try:
         server.run(max_lag)
