@@ -74,14 +74,20 @@ def _status(server, t0) -> str:
 @click.option("--folder", type=click.Path(file_okay=False),
               help="where config.yaml, calibration.yaml, grips.json, intrinsics.json and "
                    "tip.json go (default: a new temporary folder)")
-@click.option("--width", default=640, show_default=True, help="webcam image width (px)")
-@click.option("--height", default=480, show_default=True, help="webcam image height (px)")
+@click.option("--width", default=1280, show_default=True, help="webcam image width (px)")
+@click.option("--height", default=720, show_default=True, help="webcam image height (px)")
 @click.option("--fps", default=15.0, show_default=True, help="webcam frame rate (Hz)")
 @click.option("--noise", default=3.0, show_default=True, help="pixel noise (grey levels)")
 @click.option("--blur", default=0.7, show_default=True, help="optical blur sigma (px)")
 @click.option("--look", type=click.Choice(["collision", "visual"]), default="collision",
               show_default=True, help="render the hand's collision meshes (18k faces, "
                                       "~50 ms a frame here) or its visual ones (82k, ~120 ms)")
+@click.option("--window", default=448, show_default=True,
+              help="render only this square around the pen marker each frame, pasted into "
+                   "the first full frame (0 = every frame in full)")
+@click.option("--camera-nice", default=0, show_default=True,
+              help="niceness of the render thread (Linux): higher leaves more CPU to the bus "
+                   "and physics, and gives the camera less")
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
 @click.option("--max-lag", default=0.5, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
@@ -93,7 +99,8 @@ def _status(server, t0) -> str:
 @click.option("--seed", default=0, show_default=True, help="motor offsets, image noise")
 @click.option("--status-every", default=5.0, show_default=True,
               help="status line interval (s); 0 = none")
-def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, http_port, max_lag,
+def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window, camera_nice,
+          http_port, max_lag,
           torque_off, faults, duration, seed, status_every):
     """A virtual ORCA hand: orca-sim's physics in real time behind a Dynamixel bus on a
     pseudo-terminal, and its desk camera as an MJPEG webcam. Prints `connect: ...`, the
@@ -106,7 +113,7 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, http_p
         folder = Path(folder) if folder else Path(tempfile.mkdtemp(prefix="jacctl-serve-"))
         folder.mkdir(parents=True, exist_ok=True)
         server = Server(hand_name, sets, folder, width, height, fps, noise, blur, look,
-                        http_port, fault, torque_off, seed)
+                        http_port, fault, torque_off, seed, window, camera_nice)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

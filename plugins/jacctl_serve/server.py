@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +17,15 @@ from .webcam import Webcam
 
 
 #: the plugins `jacctl run` uses by default, whose gains the connect line carries
+#: JPEG over loopback and FFmpeg's decode, added to the render time for sensor.latency (s)
+TRANSPORT_S = 0.005
 DEFAULT_PLUGINS = {"estimator": ("rls",), "controller": ("damped-pinv",)}
 
 
 class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
-                 http_port, fault: dict, torque_off: bool, seed: int):
+                 http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
+                 camera_nice: int = 0):
         import sys
 
         from jacctl_plugins.aruco.sensor import model_geometry
@@ -66,12 +70,17 @@ class Server:
         m.vis.quality.offsamples = 0  # no multisampling: 4x costs ~2x per frame on llvmpipe
         self.cam = Webcam(self.plant, g["camera"]["name"], width, height, fps, noise, blur,
                           groups, freeze_at=fault["freeze_at"], slow_at=fault["slow_at"],
-                          slow_rate=fault["slow_rate"], seed=seed)
+                          slow_rate=fault["slow_rate"], seed=seed, window=window,
+                          nice=camera_nice)
         try:
             self.cam.start()
         except RuntimeError as exc:
             raise JacctlError(str(exc)) from None
         self.http_port = self.cam.serve(http_port)
+        deadline = time.monotonic() + 20.0  # the pipeline's delay, from its first frames
+        while len(self.cam.render_s) < 10 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.latency = float(np.median(self.cam.render_s[2:] or [0.05])) + TRANSPORT_S
         desk = {d["id"]: d for d in g["desk"]}
         c = [np.mean(desk[i]["corners"], axis=0) for i in sorted(desk)]
         self.spacing = float(np.linalg.norm(c[1] - c[0]))
@@ -91,7 +100,8 @@ class Server:
             "sensor.source": "webcam",
             "sensor.device": f"http://127.0.0.1:{self.http_port}/stream.mjpg",
             "sensor.width": self.width, "sensor.height": self.height,
-            "sensor.rate": f"{self.fps:g}", "sensor.intrinsics": str(self.intrinsics),
+            "sensor.rate": f"{self.fps:g}", "sensor.latency": f"{self.latency:.3f}",
+            "sensor.intrinsics": str(self.intrinsics),
             "sensor.tip_file": str(self.tip), "sensor.dictionary": g["dictionary"],
             "sensor.desk_ids": ",".join(str(i) for i in desk),
             "sensor.pen_id": g["pen"]["id"], "sensor.desk_marker_size": sizes.pop(),

@@ -2,13 +2,24 @@
 MJPEG stream over HTTP (``multipart/x-mixed-replace``, what IP cameras serve and what
 OpenCV's ``VideoCapture`` opens from a URL through FFmpeg).
 
-The render thread owns the GL context and runs at ``nice`` 10 (it and the rasteriser
-threads Mesa starts from it), so the bus thread answers first: every ``1 / rate`` s of wall time it copies the
-scene under the plant's lock (``update_scene``, ~1 ms), renders and degrades it outside
-the lock (blur, noise: the sensor's webcam-like defaults), encodes a JPEG and hands it to
-every connected client. A client that is slow to read gets the newest frame next (frames
-in between are skipped, as a webcam driver with one buffer does), and the socket's send
-buffer is kept small so frames do not queue in the kernel.
+The render thread owns the GL context and may run at a higher ``nice`` than the rest (it
+and the rasteriser threads Mesa starts from it: the bus answers first, the camera slows).
+Every ``1 / rate`` s of wall time it copies the scene under the plant's lock (``update_scene``, ~1 ms: the
+exposure, stamped on the monotonic clock), renders and degrades it outside the lock (blur,
+noise: the sensor's webcam-like defaults), encodes a JPEG and hands it to every connected
+client. A client that is slow to read gets the newest frame next (frames in between are
+skipped, as a webcam driver with one buffer does), and the socket's send buffer is kept
+small so frames do not queue in the kernel. Each part carries its capture time in an
+``X-Timestamp`` header (FFmpeg ignores it; :attr:`Webcam.ages` records capture-to-sent).
+
+Window (``window`` > 0, the default 448 px): rendering is the cost (llvmpipe, ~50 ms for a
+640x480 frame of the collision-mesh hand on one free core, several times that on a loaded
+one), so after one full render only a ``window`` px square around the pen marker is
+rendered each frame, through the full camera's pixel geometry (the crop intrinsics of
+:meth:`MujocoCameraSource.render`), and pasted into the first full frame. The desk, the
+board and the far part of the hand are then the first frame's (they do not move in a run;
+``refresh_every`` renders every n-th frame in full); the pen, its marker and the fingers
+holding it are live. ``window=0``: every frame in full.
 
 Faults: ``freeze_at`` (no frames from then on; the connection stays open), ``slow_at`` /
 ``slow_rate`` (the rate drops, e.g. to 5 fps).
@@ -32,13 +43,15 @@ class Webcam:
     def __init__(self, plant, camera: str, width: int, height: int, rate: float,
                  noise: float, blur: float, geomgroup=None, quality: int = 90,
                  freeze_at: float = -1.0, slow_at: float = -1.0, slow_rate: float = 5.0,
-                 seed: int = 0, nice: int = 10):
+                 seed: int = 0, nice: int = 0, window: int = 448,
+                 refresh_every: int = 0):
         self.plant, self.camera = plant, camera
         self.width, self.height, self.rate = width, height, rate
         self.noise, self.blur, self.geomgroup, self.quality = noise, blur, geomgroup, quality
         self.freeze_at, self.slow_at, self.slow_rate = freeze_at, slow_at, slow_rate
         self.rng = np.random.default_rng(seed)
         self.nice = nice
+        self.window, self.refresh_every, self.windows = window, refresh_every, 0
         self.cond = threading.Condition()
         self.frame: tuple[int, float, bytes] | None = None  # (index, capture time, jpeg)
         self.stop = threading.Event()
@@ -49,6 +62,7 @@ class Webcam:
         self.sent = 0
         self.K = None
         self.stamps: list[float] = []  # capture times of the last frames
+        self.ages: list[float] = []  # capture to sent (s), per frame sent
 
     # -------------------------------------------------------------- render
     def start(self) -> None:
@@ -59,7 +73,7 @@ class Webcam:
             raise RuntimeError(self.error)
 
     def _run(self) -> None:
-        from jacctl_plugins.aruco.camera import MujocoCameraSource
+        from jacctl_plugins.aruco.camera import MujocoCameraSource, _renderer
 
         try:  # below the bus and the physics (Linux: per thread; Mesa's threads inherit it)
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.nice)
@@ -75,6 +89,10 @@ class Webcam:
             self.ready.set()
             return
         self.K = src.intrinsics[0]
+        self._marker(src)
+        n = min(self.window, self.width, self.height)
+        crop = _renderer(self.plant.model, n, n) if self.window > 0 else None
+        bg = None
         self.ready.set()
         t0 = time.monotonic()
         k, next_t = 0, t0
@@ -89,12 +107,34 @@ class Webcam:
                 continue
             rate = self.slow_rate if 0 <= self.slow_at <= el else self.rate
             t_r = time.perf_counter()
+            full = bg is None or (self.refresh_every and k % self.refresh_every == 0)
+            region = None if full or self.window <= 0 else self._window(src)
+            m, i = self.plant.model, src.cam_id
+            r = src.renderer if region is None else crop
             with self.plant.lock:
-                src.renderer.update_scene(self.plant.data, camera=src.cam_id,
-                                          scene_option=src.option)
+                if region is not None:  # the crop's camera: the full one's pixel geometry
+                    x0, y0, w, h = region
+                    saved = m.cam_sensorsize[i].copy(), m.cam_intrinsic[i].copy()
+                    f = src.intrinsics[0][0, 0]
+                    m.cam_sensorsize[i] = [w, h]
+                    m.cam_intrinsic[i] = [f, f, x0 + w / 2 - self.width / 2,
+                                          y0 + h / 2 - self.height / 2]
+                    try:
+                        r.update_scene(self.plant.data, camera=i, scene_option=src.option)
+                    finally:
+                        m.cam_sensorsize[i], m.cam_intrinsic[i] = saved
+                else:
+                    r.update_scene(self.plant.data, camera=i, scene_option=src.option)
                 t_cap = time.monotonic()  # the exposure: the state copied now
-            rgb = src.renderer.render()
-            img = src.degrade(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            rgb = r.render()
+            if region is None:
+                bg = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+                img = bg.copy()
+            else:
+                img = bg.copy()
+                img[y0:y0 + h, x0:x0 + w] = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+                self.windows += 1
+            img = src.degrade(img)
             ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
             self.render_s.append(time.perf_counter() - t_r)
             del self.render_s[:-1000]
@@ -108,7 +148,32 @@ class Webcam:
             if time.monotonic() > next_t:  # the render took longer than a frame period
                 self.late += 1
                 next_t = time.monotonic()
+        if crop is not None:
+            crop.close()
         src.close()
+
+    def _marker(self, src) -> None:
+        """The pen marker's body and centre in it (from the scene's marker geometry)."""
+        import mujoco
+
+        from jacctl_plugins.aruco.sensor import model_geometry
+
+        g = model_geometry(self.plant.model)["pen"]
+        self.pen_body = mujoco.mj_name2id(self.plant.model, mujoco.mjtObj.mjOBJ_BODY, g["body"])
+        self.pen_pos = np.asarray(g["pos"], float)
+
+    def _window(self, src) -> tuple[int, int, int, int]:
+        """The ``window`` px square around the pen marker's image (the world's own state:
+        the camera knows where it looks)."""
+        d = self.plant.data
+        with self.plant.lock:
+            p = d.xpos[self.pen_body] + d.xmat[self.pen_body].reshape(3, 3) @ self.pen_pos
+            R, t = src.camera_pose()
+        u, v, w = self.K @ (R @ p + t)
+        n = min(self.window, self.width, self.height)
+        x0 = int(np.clip(round(u / w - n / 2), 0, self.width - n))
+        y0 = int(np.clip(round(v / w - n / 2), 0, self.height - n))
+        return x0, y0, n, n
 
     def sent_rate(self, window: float = 5.0) -> float:
         """Frames made per second over the last ``window`` s."""
@@ -152,6 +217,8 @@ class Webcam:
                             f"Content-Length: {len(jpg)}\r\n"
                             f"X-Timestamp: {t_cap:.6f}\r\n\r\n".encode() + jpg + b"\r\n")
                         cam.sent += 1
+                        cam.ages.append(time.monotonic() - t_cap)
+                        del cam.ages[:-2000]
                 except (BrokenPipeError, ConnectionResetError, OSError):
                     return
 

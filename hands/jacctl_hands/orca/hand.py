@@ -9,6 +9,7 @@ import os
 import threading
 import time
 import weakref
+from collections import deque
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from jacctl import Hand, HandInfo, JacctlError, param
 
 from ..axes import axes_of, deprecated_task
 from .grips import ALL_JOINTS, HELD_JOINTS, WRITING_JOINTS, _one_line, load_grips
+from .lag import command_lag
 from .port import _keep_torque, _quiet, _release, log
 
 MODELS = (
@@ -74,6 +76,7 @@ class OrcaHand(Hand):
         self._stop = threading.Event()
         self._error: str | None = None
         self.stream_stats: dict = {}
+        self._trace: deque = deque()  # (tick time, command, reading) for command_lag
 
     # ---------------------------------------------------------------- paths
     def paths(self) -> tuple[str | None, str, str | None]:
@@ -241,6 +244,7 @@ class OrcaHand(Hand):
         tau = 0.02  # velocity low-pass (s)
         next_t = time.perf_counter()
         t_start, ticks, late, worst, bad_reads = next_t, 0, 0, 0.0, 0
+        self._trace = deque(maxlen=int(TRACE_S * self.config.stream_hz))
         try:
             while not self._stop.is_set():
                 with self._lock:
@@ -263,6 +267,7 @@ class OrcaHand(Hand):
                 else:
                     bad_reads = 0
                     n = len(WRITING_JOINTS)
+                    self._trace.append((now, cmd[:n], q[:n]))
                     with self._lock:
                         dt = now - self._t_read
                         if dt > 0:
@@ -310,6 +315,16 @@ class OrcaHand(Hand):
             self._target[:n] = np.clip(q, self._lo_all[:n], self._hi_all[:n])
             self._last_command = time.perf_counter()
 
+    def summary(self, t, x_ref, x) -> dict:
+        """``orca``: the command stream's rate and worst tick, and the command-to-motion
+        lag over the last ``TRACE_S`` s of the stream (:func:`.lag.command_lag`)."""
+        rows = list(self._trace)
+        out = dict(self.stream_stats)
+        if rows:
+            tt, c, q = (np.array([r[k] for r in rows]) for k in range(3))
+            out.update({f"command_to_motion_{k}": v for k, v in command_lag(tt, c, q).items()})
+        return {"orca": out}
+
     def hold(self) -> None:
         """Freeze the target at the command being streamed now (keeps the grip force)."""
         if self._thread is None:
@@ -348,6 +363,9 @@ class OrcaHand(Hand):
             self._thread.join(2.0)
             self._thread = None
 
+
+#: how much of the stream the command-to-motion lag is fitted over (s)
+TRACE_S = 120.0
 
 #: how long one serial read may wait for bytes (s); see :func:`_poll_gently`
 RX_POLL_S = 0.002

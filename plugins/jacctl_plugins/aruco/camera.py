@@ -176,7 +176,12 @@ class WebcamSource(CameraSource):
         self.check_present()
         dev = self._device()
         _quiet_opencv()
-        cap = cv2.VideoCapture(dev)
+        if _is_stream(dev):  # a stream that stalls must fail a grab, not block it for 30 s
+            cap = cv2.VideoCapture(dev, cv2.CAP_FFMPEG, [
+                cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(STREAM_OPEN_TIMEOUT_S * 1e3),
+                cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(STREAM_READ_TIMEOUT_S * 1e3)])
+        else:
+            cap = cv2.VideoCapture(dev)
         if not cap.isOpened():
             raise JacctlError(f"no camera attached: cannot open camera {self.device!r}")
         if isinstance(dev, int) or dev.startswith("/dev/"):
@@ -250,6 +255,12 @@ class WebcamSource(CameraSource):
         if self.cap is not None:
             self.cap.release()
             self.cap = None
+
+
+#: a network stream's open and read timeouts (s): OpenCV's FFmpeg backend waits 30 s by
+#: default, so a camera that froze held the loop that long before its stale check ran
+STREAM_OPEN_TIMEOUT_S = 10.0
+STREAM_READ_TIMEOUT_S = 1.0
 
 
 def _is_stream(dev) -> bool:
