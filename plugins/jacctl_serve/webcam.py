@@ -5,12 +5,13 @@ OpenCV's ``VideoCapture`` opens from a URL through FFmpeg).
 The render thread owns the GL context and may run at a higher ``nice`` than the rest (it
 and the rasteriser threads Mesa starts from it: the bus answers first, the camera slows).
 Every ``1 / rate`` s of wall time it copies the scene under the plant's lock
-(``update_scene``, ~1 ms: the exposure, stamped on the monotonic clock), renders and degrades it outside the lock (blur,
-noise: the sensor's webcam-like defaults), encodes a JPEG and hands it to every connected
-client. A client that is slow to read gets the newest frame next (frames in between are
-skipped, as a webcam driver with one buffer does), and the socket's send buffer is kept
-small so frames do not queue in the kernel. Each part carries its capture time in an
-``X-Timestamp`` header (FFmpeg ignores it; :attr:`Webcam.ages` records capture-to-sent).
+(``update_scene``, ~1 ms: the exposure, stamped on the monotonic clock), renders and
+degrades it outside the lock (blur, noise: the sensor's webcam-like defaults), encodes a
+JPEG and hands it to every connected client. A client that is slow to read gets the newest
+frame next (frames in between are skipped, as a webcam driver with one buffer does), and
+the socket's send buffer is kept small so frames do not queue in the kernel. Each part
+carries its capture time in an ``X-Timestamp`` header (FFmpeg ignores it;
+:attr:`Webcam.ages` records capture-to-sent).
 
 Window (``window`` > 0, the default 448 px): rendering is the cost (llvmpipe, ~50 ms for a
 640x480 frame of the collision-mesh hand on one free core, several times that on a loaded
