@@ -85,11 +85,11 @@ def _status(server, t0) -> str:
 @click.option("--window", default=448, show_default=True,
               help="render only this square around the pen marker each frame, pasted into "
                    "the first full frame (0 = every frame in full)")
-@click.option("--camera-nice", default=0, show_default=True,
+@click.option("--camera-nice", default=5, show_default=True,
               help="niceness of the render thread (Linux): higher leaves more CPU to the bus "
                    "and physics, and gives the camera less")
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
-@click.option("--max-lag", default=0.5, show_default=True,
+@click.option("--max-lag", default=1.0, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
 @click.option("--torque-off", is_flag=True, help="start with torque off (the fingers limp); "
                                                  "default: holding the pen, as a run leaves it")

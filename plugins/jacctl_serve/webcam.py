@@ -233,6 +233,9 @@ class Webcam:
         self.stop.set()
         with self.cond:
             self.cond.notify_all()
+        thread = getattr(self, "thread", None)
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(5.0)  # its GL context goes with it, before the interpreter exits
         if getattr(self, "httpd", None) is not None:
             self.httpd.shutdown()
             self.httpd.server_close()

@@ -127,6 +127,23 @@ class OrcaHand(Hand):
             if not serial_port_exists(c.port):
                 raise JacctlError(f"no ORCA hand: serial port {c.port} does not exist "
                                   "(check the USB cable, or set hand.mock=true)")
+        for attempt in range(CONNECT_ATTEMPTS):
+            self._connect_once(orca)
+            _poll_gently(orca)
+            absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
+            if not absent:
+                return
+            # orca-core pings each motor once at connect: one lost status packet leaves a
+            # motor out for the session. Let go of the port with torque as it is (the
+            # fingers present keep holding) and connect again.
+            _keep_torque(orca)
+            log.warning("orca: no answer at connect from %s (attempt %d of %d)",
+                        ", ".join(absent), attempt + 1, CONNECT_ATTEMPTS)
+        raise JacctlError(f"the ORCA hand on {orca.config.port}: no motor answered for "
+                          f"{', '.join(absent)} (check power and the motor chain)")
+
+    def _connect_once(self, orca) -> None:
+        c = self.config
         result: list = []
 
         def target():
@@ -147,13 +164,6 @@ class OrcaHand(Hand):
             msg = _one_line(msg).removeprefix("Connection failed on auto: ")
             raise JacctlError(f"no ORCA hand found ({msg}); connect it, set hand.port=... if "
                               "auto-detection fails, or use hand.mock=true")
-        _poll_gently(orca)
-        absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
-        if absent:
-            with _quiet():
-                orca.disconnect()
-            raise JacctlError(f"the ORCA hand on {orca.config.port}: no motor answered for "
-                              f"{', '.join(absent)} (check power and the motor chain)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
         c = self.config
@@ -243,7 +253,7 @@ class OrcaHand(Hand):
         period = 1.0 / self.config.stream_hz
         tau = 0.02  # velocity low-pass (s)
         next_t = time.perf_counter()
-        t_start, ticks, late, worst, bad_reads = next_t, 0, 0, 0.0, 0
+        t_start, ticks, late, worst, bad_reads, failed = next_t, 0, 0, 0.0, 0, 0
         self._trace = deque(maxlen=int(TRACE_S * self.config.stream_hz))
         try:
             while not self._stop.is_set():
@@ -262,6 +272,7 @@ class OrcaHand(Hand):
                 worst = max(worst, now - t0)
                 if q is None:
                     bad_reads += 1
+                    failed += 1
                     if bad_reads * period > 0.2:
                         raise RuntimeError("no joint reading for 0.2 s")
                 else:
@@ -291,7 +302,8 @@ class OrcaHand(Hand):
             elapsed = time.perf_counter() - t_start
             self.stream_stats = {"ticks": ticks, "elapsed_s": elapsed,
                                  "rate_hz": ticks / elapsed if elapsed > 0 else 0.0,
-                                 "late_ticks": late, "worst_tick_ms": 1e3 * worst}
+                                 "late_ticks": late, "worst_tick_ms": 1e3 * worst,
+                                 "failed_reads": failed}
 
     def _raise_if_failed(self) -> None:
         if self._error is not None:
@@ -363,6 +375,11 @@ class OrcaHand(Hand):
             self._thread.join(2.0)
             self._thread = None
 
+
+#: connects tried while a motor does not answer its ping (the port is let go of in between
+#: with torque as it was: before, a flaky ping disconnected, which turns torque off and
+#: drops a held pen)
+CONNECT_ATTEMPTS = 2
 
 #: how much of the stream the command-to-motion lag is fitted over (s)
 TRACE_S = 120.0
