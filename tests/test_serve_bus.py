@@ -5,6 +5,7 @@ over a real pseudo-terminal (fast: no physics, no camera)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -44,6 +45,9 @@ def test_crc_agrees_with_the_sdk_and_stuffing_round_trips():
     assert not pkt.crc_ok
 
 
+PORTS: list = []  # the host port of the running test (for _retry)
+
+
 @pytest.fixture
 def bus():
     servos = [Servo(i) for i in (1, 2, 3)]
@@ -53,6 +57,7 @@ def bus():
     ph = dxl.PortHandler(port.path)
     assert ph.openPort() and ph.setBaudRate(1_000_000)
     ph.ser.timeout = 0.002
+    PORTS.append(ph)
     yield b, ph, dxl.PacketHandler(2.0)
     ph.closePort()
     port.close()
@@ -64,7 +69,16 @@ def _retry(fn, *args):
         out = fn(*args)
         if dxl.COMM_RX_TIMEOUT not in (out if isinstance(out, tuple) else (out,)):
             return out
+        time.sleep(0.05)  # a late answer would be read as the next one's: drop it
+        PORTS[-1].ser.reset_input_buffer()
     return out
+
+
+def _settle(done, timeout: float = 1.0) -> None:
+    """Wait for an instruction that has no answer (sync / bulk write) to be read."""
+    t = time.monotonic() + timeout
+    while not done() and time.monotonic() < t:
+        time.sleep(0.005)
 
 
 def test_instructions_round_trip_through_the_sdk(bus):
@@ -81,6 +95,7 @@ def test_instructions_round_trip_through_the_sdk(bus):
     for i in (1, 2, 3):
         w.addParam(i, list(P.u(-1000 * i, 4)))
     assert w.txPacket() == dxl.COMM_SUCCESS
+    _settle(lambda: b.servos[3].get(116, 4) == -3000)
     for fast in (False, True):
         g = dxl.GroupSyncRead(ph, pk, 116, 4)
         for i in (1, 2, 3):
@@ -92,6 +107,7 @@ def test_instructions_round_trip_through_the_sdk(bus):
     bw.addParam(1, 102, 2, list(P.u(300, 2)))
     bw.addParam(3, 65, 1, [1])
     assert bw.txPacket() == dxl.COMM_SUCCESS
+    _settle(lambda: b.servos[3].table[65] == 1)
     br = dxl.GroupBulkRead(ph, pk)
     br.addParam(1, 102, 2)
     br.addParam(3, 64, 2)
@@ -103,6 +119,7 @@ def test_instructions_round_trip_through_the_sdk(bus):
     assert _retry(pk.regWriteTxRx, ph, 1, 116, 4, list(P.u(77, 4))) == (dxl.COMM_SUCCESS, 0)
     assert b.servos[1].get(116, 4) == -1000
     assert _retry(pk.action, ph, 1) == dxl.COMM_SUCCESS
+    _settle(lambda: b.servos[1].get(116, 4) == 77)
     assert b.servos[1].get(116, 4) == 77
     assert _retry(pk.reboot, ph, 2) == (dxl.COMM_SUCCESS, 0)
     assert b.insts[P.REBOOT] >= 1
@@ -113,7 +130,7 @@ def test_faults_reach_the_host_as_comm_errors(bus):
     b, ph, pk = bus
     b.faults.silent[2] = 0.0
     assert pk.ping(ph, 2)[1] == dxl.COMM_RX_TIMEOUT
-    assert pk.ping(ph, 1)[1] == dxl.COMM_SUCCESS
+    assert _retry(pk.ping, ph, 1)[1] == dxl.COMM_SUCCESS
     g = dxl.GroupSyncRead(ph, pk, 132, 4)
     for i in (1, 2, 3):
         g.addParam(i)
@@ -121,6 +138,7 @@ def test_faults_reach_the_host_as_comm_errors(bus):
     b.faults.silent.clear()
     b.faults.truncate = 1.0
     assert pk.read4ByteTxRx(ph, 1, 132)[1] in (dxl.COMM_RX_CORRUPT, dxl.COMM_RX_TIMEOUT)
+    _settle(lambda: b.counts["truncated"] >= 1)
     assert b.counts["truncated"] >= 1
 
 
@@ -132,15 +150,25 @@ def test_orca_core_client_connects_reads_and_writes(bus):
     ph.closePort()
     for s in b.servos.values():
         s.table[132:136] = P.u(2048 * s.id, 4)
-    client = oc.DynamixelClient([1, 2, 3], ph.port_name, 1_000_000)
-    client.connect()
+    for _ in range(3):  # a ping lost to a loaded machine leaves a motor out: connect again
+        client = oc.DynamixelClient([1, 2, 3], ph.port_name, 1_000_000)
+        client.connect()
+        if client.responding_motor_ids() == [1, 2, 3]:
+            break
+        type(client).OPEN_CLIENTS.discard(client)
+        client.port_handler.closePort()
     try:
+        assert client.responding_motor_ids() == [1, 2, 3]
         client.port_handler.ser.timeout = 0.002
         pos = client.read_position_velocity_current().position
         assert np.allclose(pos, [np.pi * i for i in (1, 2, 3)], atol=1e-6)
         client.set_torque_enabled([1, 2, 3], True)
         client.write_desired_pos([1, 2, 3], np.array([0.5, -0.25, 1.0]))
-        goals = [b.servos[i].get(116, 4) * 2 * np.pi / 4096 for i in (1, 2, 3)]
+        for _ in range(100):  # a sync write has no answer: the bus may not have read it yet
+            goals = [b.servos[i].get(116, 4) * 2 * np.pi / 4096 for i in (1, 2, 3)]
+            if np.allclose(goals, [0.5, -0.25, 1.0], atol=2 * np.pi / 4096):
+                break
+            time.sleep(0.01)
         assert np.allclose(goals, [0.5, -0.25, 1.0], atol=2 * np.pi / 4096)
         assert all(b.servos[i].torque for i in (1, 2, 3))
     finally:
