@@ -174,3 +174,37 @@ def test_orca_core_client_connects_reads_and_writes(bus):
     finally:
         type(client).OPEN_CLIENTS.discard(client)
         client.port_handler.closePort()
+
+
+def test_motor_positions_read_back_as_joint_angles_through_orca_core(tmp_path):
+    """The plant's motors and the files it writes: orca-core's own motor -> joint map with
+    the written config.yaml and calibration.yaml gives the simulator's joint angles back
+    (hardware degrees), inverted motors and tendon ratios included."""
+    pytest.importorskip("orca_core")
+    from orca_core import load_hand
+
+    from jacctl import PluginManager
+    from jacctl_serve.files import bundled_config, write_hand_files
+    from jacctl_serve.plant import POS_SCALE, Plant
+
+    plugin = PluginManager().get("hand", "orca-sim")
+    hand = plugin.factory(plugin.factory.Config(markers=False))
+    hand.open(np.random.default_rng(0))
+    core, _ = bundled_config()
+    plant = Plant(hand, core, seed=3)
+    write_hand_files(tmp_path, plant, "/dev/null", core)
+    orca = load_hand(config_path=str(tmp_path / "config.yaml"),
+                     calibration_path=str(tmp_path / "calibration.yaml"),
+                     engage_feedback=False, engage_sensors=False)
+    assert orca.calibrated
+    orca._wrap_offsets_dict = {i: 0.0 for i in orca.config.motor_ids}  # not connected
+    ticks = []
+    for mid in orca.config.motor_ids:  # what a position read of each servo returns
+        s = next(s for s in plant.servos if s.id == mid)
+        err, data = s.read(132, 4)
+        ticks.append(P.s(data) * POS_SCALE)
+    got = orca._motor_to_joint_pos(np.array(ticks))
+    want = plant.joint_deg()
+    assert {j for j, mo in plant.motors.items() if mo.inverted}  # some motors are inverted
+    for joint, deg in want.items():
+        assert got[joint] == pytest.approx(deg, abs=0.1), joint  # 1 tick ~ 0.05-0.1 deg

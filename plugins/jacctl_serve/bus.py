@@ -220,6 +220,19 @@ class Bus:
     }
 
 
+#: the bus thread's niceness, tried (it needs privileges; with the kernel's autogroups it only
+#: reorders this session's own threads): a servo answers within the SDK's ~34 ms timeout
+BUS_NICE = -10
+
+
+def _priority(nice: int) -> None:
+    """Set this thread's niceness on Linux, best effort."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+    except (AttributeError, OSError):
+        pass
+
+
 class PtyPort:
     """The bus on a pseudo-terminal: the slave's path is the serial port a host opens.
 
@@ -244,6 +257,7 @@ class PtyPort:
         self.thread.start()
 
     def _run(self) -> None:
+        _priority(BUS_NICE)
         while not self.closed.is_set():
             if self.bus.faults.unplug_at >= 0 and self.bus.now() >= self.bus.faults.unplug_at:
                 self.close()

@@ -113,7 +113,7 @@ class Plant:
             s.table[116:120] = self._ticks(self.motors[s.id].motor_of(self._q(s.id)))
             self._apply(s)
         self.stats = dict(steps=0, behind_max_s=0.0, step_s=0.0)
-        self.t_wall0 = None
+        self.t_wall0 = self.t_wall_end = None
 
     # ------------------------------------------------------------ mapping
     def _q(self, mid: int) -> float:
@@ -205,6 +205,13 @@ class Plant:
         t_sim0 = float(d.time)
         self.t_wall0 = time.monotonic()
         self.t_sim0 = t_sim0
+        try:
+            self._loop(stop, max_lag, dt, t_sim0, chunk)
+        finally:
+            self.t_wall_end = time.monotonic()  # the factor is the physics', not the exit's
+
+    def _loop(self, stop, max_lag, dt, t_sim0, chunk) -> None:
+        m, d = self.model, self.data
         while not stop.is_set():
             target = t_sim0 + (time.monotonic() - self.t_wall0)
             behind = target - float(d.time)
@@ -229,7 +236,7 @@ class Plant:
         """Simulated over wall seconds since the start (1.0 while it keeps up)."""
         if self.t_wall0 is None:
             return 0.0
-        wall = time.monotonic() - self.t_wall0
+        wall = (self.t_wall_end or time.monotonic()) - self.t_wall0
         return (float(self.data.time) - self.t_sim0) / wall if wall > 0 else 0.0
 
     def capacity(self) -> float:

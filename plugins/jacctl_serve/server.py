@@ -116,6 +116,9 @@ class Server:
         return [f"--set {k}={v}" for k, v in opts.items()]
 
     def run(self, max_lag: float) -> None:
+        from .bus import _priority
+
+        _priority(-5)  # the physics, after the bus, before the camera (best effort)
         try:
             self.plant.run(self.stop, max_lag)
         except FellBehind as exc:

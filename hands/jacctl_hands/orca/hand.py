@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import contextlib
 import importlib.util
 import math
 import os
@@ -148,7 +149,7 @@ class OrcaHand(Hand):
 
         def target():
             try:
-                with _quiet():
+                with _quiet(), _gentle_ports():
                     result.append(orca.connect(interactive=False))
             except Exception as exc:  # noqa: BLE001 - reported as one line below
                 result.append((False, f"{type(exc).__name__}: {exc}"))
@@ -379,7 +380,7 @@ class OrcaHand(Hand):
 #: connects tried while a motor does not answer its ping (the port is let go of in between
 #: with torque as it was: before, a flaky ping disconnected, which turns torque off and
 #: drops a held pen)
-CONNECT_ATTEMPTS = 2
+CONNECT_ATTEMPTS = 3
 
 #: how much of the stream the command-to-motion lag is fitted over (s)
 TRACE_S = 120.0
@@ -400,6 +401,33 @@ def _poll_gently(orca) -> None:
     ser = getattr(getattr(orca.motor_client, "port_handler", None), "ser", None)
     if ser is not None and getattr(ser, "timeout", None) == 0:
         ser.timeout = RX_POLL_S
+
+
+@contextlib.contextmanager
+def _gentle_ports():
+    """While orca-core connects (pings every motor, probes the bus), the ports the SDK opens
+    wait for bytes as :func:`_poll_gently` makes them do afterwards: the spinning reads took
+    the CPU from the servos' answers and pings were lost (a motor missed at connect is out
+    for the session). The SDK's ``PortHandler`` is swapped for a subclass for the duration."""
+    try:
+        import dynamixel_sdk
+    except ImportError:
+        yield
+        return
+    base = dynamixel_sdk.PortHandler
+
+    class GentlePortHandler(base):
+        def setupPort(self, cflag_baud):
+            ok = super().setupPort(cflag_baud)
+            if getattr(self.ser, "timeout", None) == 0:
+                self.ser.timeout = RX_POLL_S
+            return ok
+
+    dynamixel_sdk.PortHandler = GentlePortHandler
+    try:
+        yield
+    finally:
+        dynamixel_sdk.PortHandler = base
 
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()

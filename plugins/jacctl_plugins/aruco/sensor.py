@@ -128,6 +128,7 @@ class ArucoSensor(Sensor):
         self.config = config
         self.source = None
         self.writer = None
+        self._stamp = ""
 
     @property
     def period(self) -> float:
@@ -394,8 +395,8 @@ class ArucoSensor(Sensor):
                    perception_ms_p95=float(np.percentile(ms, 95)),
                    paper_rms_px=self.paper.rms, age_ms_mean=float(age.mean()),
                    age_ms_max=float(age.max()))
-        if not self.sim and self.source is not None:
-            out["timestamps"] = self.source.stamp
+        if not self.sim:  # kept at close: the summary is written after the sensor closes
+            out["timestamps"] = self.source.stamp if self.source is not None else self._stamp
         return out
 
     # --- preview -----------------------------------------------------------------------
@@ -442,6 +443,7 @@ class ArucoSensor(Sensor):
             self.writer.release()
             self.writer = None
         if self.source is not None:
+            self._stamp = getattr(self.source, "stamp", "")
             self.source.close()
             self.source = None
 
