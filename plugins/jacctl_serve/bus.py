@@ -285,6 +285,8 @@ class PtyPort:
     def close(self) -> None:
         """The cable pulled: both ends close, the host's next read or write fails."""
         self.closed.set()
+        if self.thread.is_alive() and self.thread is not threading.current_thread():
+            self.thread.join(1.0)  # never leave it selecting on fd numbers a new pty reuses
         for fd in (self.master, self.slave):
             try:
                 os.close(fd)
