@@ -48,9 +48,9 @@ def _whole(path) -> bool:
 
 
 def test_circle_through_the_pty_and_the_stream(tmp_path):
-    """5 fps: what this 2-core machine held beside other work (docs/orca.md); mean xy is
+    """8 fps: about what this 2-core machine held beside other work (docs/orca.md); mean xy is
     against the camera (a real hand's run has no truth)."""
-    serve, opts = _serve("--fps", "5")
+    serve, opts = _serve("--fps", "8")
     try:
         res = _run(opts, tmp_path / "run")
     finally:
