@@ -12,7 +12,6 @@ calibration routine measures on this hand: :meth:`Plant.calibration`), ``grips.j
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
@@ -33,7 +32,6 @@ def write_hand_files(folder: Path, plant, port: str, core: dict) -> None:
     """config.yaml, calibration.yaml and grips.json for the plant on ``port``."""
     from orca_core.calibration import CalibrationResult
     from orca_core.maintenance.calibration_routine import persist_calibration
-    from orca_core.utils.utils import write_yaml_atomic  # noqa: F401  (orca-core's writer)
 
     cfg = dict(core, port=port, motor_type="dynamixel", baudrate=BAUD,
                joint_roms=plant.roms(), hardware_version=2)
@@ -61,9 +59,9 @@ def grips(plant) -> dict:
 
     from .plant import SIM
 
-    m, d = plant.model, plant.data
     import mujoco
 
+    m, d = plant.model, plant.data
     ctrl = {}
     for joint, sim in SIM.items():
         a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, sim + "_actuator")
@@ -95,7 +93,3 @@ def write_camera_files(folder: Path, K, size, tip_offset, pen_id: int,
                                "source": "jacctl serve: the scene's pen marker"}, indent=2)
                    + "\n")
     return intr, tip
-
-
-def deg(v: float) -> float:
-    return math.degrees(v)

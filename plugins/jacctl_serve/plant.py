@@ -140,6 +140,16 @@ class Plant:
         by_joint = {mo.joint: mo for mo in self.motors.values()}
         return {j: math.degrees(v - by_joint[j].q0) for j, v in q_sim.items()}
 
+    def hold_grasp(self) -> None:
+        """Torque on in current-based position mode (orca-core's), each goal the grasp's
+        command: the state a run leaves a hand in (the squeeze is in the command)."""
+        for s in self.servos:
+            mo = self.motors[s.id]
+            s.table[116:120] = self._ticks(mo.motor_of(float(self.data.ctrl[mo.act])))
+            s.table[11] = 5
+            s.table[64] = 1
+            self._apply(s)
+
     # -------------------------------------------------------------- servo
     def _written(self, s: Servo, addr: int, n: int) -> None:
         if addr < 121 and addr + n > 64:  # torque, current, profile, goal position

@@ -47,14 +47,8 @@ class Server:
         self.bus = Bus(self.plant.servos, Faults(
             silent=fault["silent"], corrupt=fault["corrupt"], truncate=fault["truncate"],
             garble_from=fault["garble_from"], unplug_at=fault["unplug_at"], seed=seed))
-        if not torque_off:  # holding the pen, as the last run left it: goal = the grasp
-            for s in self.plant.servos:
-                mo = self.plant.motors[s.id]
-                s.table[116:120] = self.plant._ticks(
-                    mo.motor_of(float(self.hand.data.ctrl[mo.act])))
-                s.table[11] = 5  # current-based position, orca-core's mode
-                s.table[64] = 1
-                self.plant._apply(s)
+        if not torque_off:  # holding the pen, as the last run left it
+            self.plant.hold_grasp()
         self.port = PtyPort(self.bus, self.plant.lock)
         self.folder = folder
         write_hand_files(folder, self.plant, self.port.path, core)
