@@ -186,24 +186,3 @@ def test_shapes_are_registered():
     pm = jacctl.PluginManager()
     for name in ("flower", "heart", "star", "letters", "svg", "circle"):
         assert pm.get("task", name).kind == "task"
-
-
-def test_circle_angle_turns_the_circle_about_its_start():
-    """task.angle: the circle still starts at the tip, its centre lies R away opposite the
-    start direction, and the motion is the angle-0 circle turned by that angle."""
-    from jacctl_tasks.circle import CircleTask
-
-    x0 = np.array([0.01, 0.02, 0.003])
-    base = CircleTask(CircleTask.Config())
-    base.reset(x0)
-    for deg in (-90.0, 30.0, 180.0):
-        task = CircleTask(CircleTask.Config(angle=deg))
-        task.reset(x0)
-        a = np.radians(deg)
-        rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
-        for t in (0.0, 3.7, 12.0):
-            x, xd = task.reference(t)
-            x_b, xd_b = base.reference(t)
-            assert np.allclose(x - x0, rot @ (x_b - x0), atol=1e-12)
-            assert np.allclose(xd, rot @ xd_b, atol=1e-12)
-        assert np.allclose(task.center, x0 - 0.005 * np.array([np.cos(a), np.sin(a), 0]))

@@ -35,8 +35,7 @@ def _serve(*args):
 
 def _run(opts, out, duration=20):
     return subprocess.run([sys.executable, "-m", "jacctl.cli", "run", "--hand", "orca",
-                           "--task", "circle", "--duration", str(duration),
-                           "--set", "task.angle=-90", *opts,
+                           "--task", "circle", "--duration", str(duration), *opts,
                            "--out", str(out), "--quiet"], capture_output=True, text=True,
                           timeout=600, env=ENV)
 

@@ -22,11 +22,38 @@ TRANSPORT_S = 0.005
 DEFAULT_PLUGINS = {"estimator": ("rls",), "controller": ("damped-pinv",)}
 
 
+def lay_board_square(model) -> float:
+    """Lay the desk board square to the hand: its +x, +y along the world's (the printed
+    page's frame is the board's, so a task drawn in it then runs where the in-process run
+    draws it). The scene turns its board to face the camera (``desk_yaw``, 90 deg on
+    orca-sim); the three visual-only marker boxes are moved into the old board's bounding
+    box at yaw 0 and keep their spacing. Returns the turn undone (deg)."""
+    import mujoco
+
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"aruco_desk{k}")
+           for k in range(3)]
+    if min(ids) < 0:
+        return 0.0
+    p = model.geom_pos[ids].copy()
+    ex = p[1] - p[0]
+    yaw = float(np.degrees(np.arctan2(ex[1], ex[0])))
+    if abs(yaw) < 1e-6:
+        return 0.0
+    spacing = float(np.linalg.norm(ex))
+    o = np.array([p[:, 0].min(), p[:, 1].min(), p[0, 2]])
+    for gid, off in zip(ids, ([0, 0, 0], [spacing, 0, 0], [0, spacing, 0])):
+        model.geom_pos[gid] = o + off
+        model.geom_quat[gid] = [1.0, 0.0, 0.0, 0.0]
+    return yaw
+
+
 class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
                  camera_nice: int = 0):
         import sys
+
+        import mujoco
 
         from jacctl_plugins.aruco.sensor import model_geometry
 
@@ -55,6 +82,8 @@ class Server:
 
         g = model_geometry(m)
         self.geometry = g
+        self.board_turned = lay_board_square(m)
+        mujoco.mj_forward(m, self.hand.data)  # the boxes' world poses, before any frame
         if look == "collision":  # the collision meshes, made visible, stand in for the hand
             group1 = m.geom_group == 1
             m.geom_rgba[group1] = [0.75, 0.75, 0.78, 1.0]

@@ -1,13 +1,9 @@
 """Task ``circle``: a circle in the paper plane at constant tangential speed.
 
-Anchored so that it starts at the tip: with the start direction ``angle`` = a0 (0: the
-centre lies at -x of the start), centre c = x0 - R (cos a0, sin a0, 0) and, with
-omega = v / R, a = a0 + omega t,
+Anchored so that it starts at the tip: centre c = x0 - (R, 0, 0) and, with
+omega = v / R,
 
-    x*(t) = c + R (cos a, sin a, 0),    xdot*(t) = v (-sin a, cos a, 0).
-
-``angle`` turns the circle in the paper plane: a printed board laid turned against the
-hand turns the paper frame, and the circle with it (``jacctl serve``'s desk: -90).
+    x*(t) = c + R (cos omega t, sin omega t, 0),    xdot*(t) = v (-sin omega t, cos omega t, 0).
 
 Defaults follow the public reference code's setting (5 mm radius, 1 mm/s, 90 s),
 so results compare with its numbers.
@@ -31,22 +27,18 @@ class CircleTask(Task):
         speed: float = param(0.001, "tangential speed (m/s)", "(0, 0.1]")
         duration: float = param(90.0, "tracking time (s)", "(0, 28800]")
         direction: str = param("ccw", "direction seen from above", choices=("ccw", "cw"))
-        angle: float = param(0.0, "start direction in the paper plane (deg): the centre lies "
-                                  "opposite it from the start", "[-360, 360]")
 
     def __init__(self, config: Config = Config()):
         self.config = config
         self.center = np.zeros(3)
 
     def reset(self, x0: np.ndarray, reach=None) -> None:
-        a0 = np.radians(self.config.angle)
-        self.center = np.asarray(x0, float) - self.config.radius * np.array(
-            [np.cos(a0), np.sin(a0), 0.0])
+        self.center = np.asarray(x0, float) - np.array([self.config.radius, 0.0, 0.0])
 
     def reference(self, t: float):
         r, v = self.config.radius, self.config.speed
         w = (v / r) * (1.0 if self.config.direction == "ccw" else -1.0)
-        a = np.radians(self.config.angle) + w * t
+        a = w * t
         x = self.center + r * np.array([np.cos(a), np.sin(a), 0.0])
         xdot = r * w * np.array([-np.sin(a), np.cos(a), 0.0])
         return x, xdot
