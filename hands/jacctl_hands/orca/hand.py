@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import atexit
-import contextlib
 import importlib.util
 import math
 import os
@@ -21,7 +20,7 @@ from jacctl import Hand, HandInfo, JacctlError, param
 from ..axes import axes_of, deprecated_task
 from .grips import ALL_JOINTS, HELD_JOINTS, WRITING_JOINTS, _one_line, load_grips
 from .lag import command_lag
-from .port import _keep_torque, _quiet, _release, log
+from .port import _gentle_ports, _keep_torque, _poll_gently, _quiet, _release, log
 
 MODELS = (
     "orcahand-right", "orcahand-left", "orcahand-joint-right", "orcahand-joint-left",
@@ -384,51 +383,6 @@ CONNECT_ATTEMPTS = 3
 
 #: how much of the stream the command-to-motion lag is fitted over (s)
 TRACE_S = 120.0
-
-#: how long one serial read may wait for bytes (s); see :func:`_poll_gently`
-RX_POLL_S = 0.002
-
-
-def _poll_gently(orca) -> None:
-    """Let the SDK's serial reads wait for bytes instead of spinning.
-
-    dynamixel-sdk opens the port with ``timeout=0`` and polls it in a loop until a status
-    packet is complete or its packet timeout (~34 ms) passes: one core busy for every
-    transaction. On a small machine that core is taken from whatever answers (on the
-    virtual hand, the servos themselves: reads timed out and the 100 Hz stream ran at
-    ~27 Hz). A read that waits up to ``RX_POLL_S`` for the bytes it asks for returns as soon
-    as they arrive, so the SDK's own timeout logic is unchanged."""
-    ser = getattr(getattr(orca.motor_client, "port_handler", None), "ser", None)
-    if ser is not None and getattr(ser, "timeout", None) == 0:
-        ser.timeout = RX_POLL_S
-
-
-@contextlib.contextmanager
-def _gentle_ports():
-    """While orca-core connects (pings every motor, probes the bus), the ports the SDK opens
-    wait for bytes as :func:`_poll_gently` makes them do afterwards: the spinning reads took
-    the CPU from the servos' answers and pings were lost (a motor missed at connect is out
-    for the session). The SDK's ``PortHandler`` is swapped for a subclass for the duration."""
-    try:
-        import dynamixel_sdk
-    except ImportError:
-        yield
-        return
-    base = dynamixel_sdk.PortHandler
-
-    class GentlePortHandler(base):
-        def setupPort(self, cflag_baud):
-            ok = super().setupPort(cflag_baud)
-            if getattr(self.ser, "timeout", None) == 0:
-                self.ser.timeout = RX_POLL_S
-            return ok
-
-    dynamixel_sdk.PortHandler = GentlePortHandler
-    try:
-        yield
-    finally:
-        dynamixel_sdk.PortHandler = base
-
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
 

@@ -1,5 +1,6 @@
-"""The ORCA hand's serial port through orca-core: quiet calls, letting go of the port
-with torque on (the pen stays held), the explicit release, and ``jacctl release``."""
+"""The ORCA hand's serial port through orca-core: quiet calls, reads that wait for bytes
+instead of spinning, letting go of the port with torque on (the pen stays held), the
+explicit release, and ``jacctl release``."""
 
 from __future__ import annotations
 
@@ -28,6 +29,51 @@ def _quiet():
         lib.setLevel(level)
         if out.getvalue().strip():
             log.debug("orca-core: %s", out.getvalue().strip())
+
+
+#: how long one serial read may wait for bytes (s); see :func:`_poll_gently`
+RX_POLL_S = 0.002
+
+
+def _poll_gently(orca) -> None:
+    """Let the SDK's serial reads wait for bytes instead of spinning.
+
+    dynamixel-sdk opens the port with ``timeout=0`` and polls it in a loop until a status
+    packet is complete or its packet timeout (~34 ms) passes: one core busy for every
+    transaction. On a small machine that core is taken from whatever answers (on the
+    virtual hand, the servos themselves: reads timed out and the 100 Hz stream ran at
+    ~27 Hz). A read that waits up to ``RX_POLL_S`` for the bytes it asks for returns as soon
+    as they arrive, so the SDK's own timeout logic is unchanged."""
+    ser = getattr(getattr(orca.motor_client, "port_handler", None), "ser", None)
+    if ser is not None and getattr(ser, "timeout", None) == 0:
+        ser.timeout = RX_POLL_S
+
+
+@contextlib.contextmanager
+def _gentle_ports():
+    """While orca-core connects (pings every motor, probes the bus), the ports the SDK opens
+    wait for bytes as :func:`_poll_gently` makes them do afterwards: the spinning reads took
+    the CPU from the servos' answers and pings were lost (a motor missed at connect is out
+    for the session). The SDK's ``PortHandler`` is swapped for a subclass for the duration."""
+    try:
+        import dynamixel_sdk
+    except ImportError:
+        yield
+        return
+    base = dynamixel_sdk.PortHandler
+
+    class GentlePortHandler(base):
+        def setupPort(self, cflag_baud):
+            ok = super().setupPort(cflag_baud)
+            if getattr(self.ser, "timeout", None) == 0:
+                self.ser.timeout = RX_POLL_S
+            return ok
+
+    dynamixel_sdk.PortHandler = GentlePortHandler
+    try:
+        yield
+    finally:
+        dynamixel_sdk.PortHandler = base
 
 
 def _release(orca) -> None:
