@@ -9,6 +9,7 @@ import os
 import threading
 import time
 import weakref
+from collections import deque
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -18,7 +19,8 @@ from jacctl import Hand, HandInfo, JacctlError, param
 
 from ..axes import axes_of, deprecated_task
 from .grips import ALL_JOINTS, HELD_JOINTS, WRITING_JOINTS, _one_line, load_grips
-from .port import _keep_torque, _quiet, _release, log
+from .lag import command_lag
+from .port import _gentle_ports, _keep_torque, _poll_gently, _quiet, _release, log
 
 MODELS = (
     "orcahand-right", "orcahand-left", "orcahand-joint-right", "orcahand-joint-left",
@@ -74,6 +76,7 @@ class OrcaHand(Hand):
         self._stop = threading.Event()
         self._error: str | None = None
         self.stream_stats: dict = {}
+        self._trace: deque = deque()  # (tick time, command, reading) for command_lag
 
     # ---------------------------------------------------------------- paths
     def paths(self) -> tuple[str | None, str, str | None]:
@@ -124,11 +127,28 @@ class OrcaHand(Hand):
             if not serial_port_exists(c.port):
                 raise JacctlError(f"no ORCA hand: serial port {c.port} does not exist "
                                   "(check the USB cable, or set hand.mock=true)")
+        for attempt in range(CONNECT_ATTEMPTS):
+            self._connect_once(orca)
+            _poll_gently(orca)
+            absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
+            if not absent:
+                return
+            # orca-core pings each motor once at connect: one lost status packet leaves a
+            # motor out for the session. Let go of the port with torque as it is (the
+            # fingers present keep holding) and connect again.
+            _keep_torque(orca)
+            log.warning("orca: no answer at connect from %s (attempt %d of %d)",
+                        ", ".join(absent), attempt + 1, CONNECT_ATTEMPTS)
+        raise JacctlError(f"the ORCA hand on {orca.config.port}: no motor answered for "
+                          f"{', '.join(absent)} (check power and the motor chain)")
+
+    def _connect_once(self, orca) -> None:
+        c = self.config
         result: list = []
 
         def target():
             try:
-                with _quiet():
+                with _quiet(), _gentle_ports():
                     result.append(orca.connect(interactive=False))
             except Exception as exc:  # noqa: BLE001 - reported as one line below
                 result.append((False, f"{type(exc).__name__}: {exc}"))
@@ -144,12 +164,6 @@ class OrcaHand(Hand):
             msg = _one_line(msg).removeprefix("Connection failed on auto: ")
             raise JacctlError(f"no ORCA hand found ({msg}); connect it, set hand.port=... if "
                               "auto-detection fails, or use hand.mock=true")
-        absent = [j for j in ALL_JOINTS if j in getattr(orca, "absent_joints", [])]
-        if absent:
-            with _quiet():
-                orca.disconnect()
-            raise JacctlError(f"the ORCA hand on {orca.config.port}: no motor answered for "
-                              f"{', '.join(absent)} (check power and the motor chain)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
         c = self.config
@@ -239,7 +253,8 @@ class OrcaHand(Hand):
         period = 1.0 / self.config.stream_hz
         tau = 0.02  # velocity low-pass (s)
         next_t = time.perf_counter()
-        t_start, ticks, late, worst, bad_reads = next_t, 0, 0, 0.0, 0
+        t_start, ticks, late, worst, bad_reads, failed = next_t, 0, 0, 0.0, 0, 0
+        self._trace = deque(maxlen=int(TRACE_S * self.config.stream_hz))
         try:
             while not self._stop.is_set():
                 with self._lock:
@@ -257,11 +272,13 @@ class OrcaHand(Hand):
                 worst = max(worst, now - t0)
                 if q is None:
                     bad_reads += 1
+                    failed += 1
                     if bad_reads * period > 0.2:
                         raise RuntimeError("no joint reading for 0.2 s")
                 else:
                     bad_reads = 0
                     n = len(WRITING_JOINTS)
+                    self._trace.append((now, cmd[:n], q[:n]))
                     with self._lock:
                         dt = now - self._t_read
                         if dt > 0:
@@ -285,7 +302,8 @@ class OrcaHand(Hand):
             elapsed = time.perf_counter() - t_start
             self.stream_stats = {"ticks": ticks, "elapsed_s": elapsed,
                                  "rate_hz": ticks / elapsed if elapsed > 0 else 0.0,
-                                 "late_ticks": late, "worst_tick_ms": 1e3 * worst}
+                                 "late_ticks": late, "worst_tick_ms": 1e3 * worst,
+                                 "failed_reads": failed}
 
     def _raise_if_failed(self) -> None:
         if self._error is not None:
@@ -308,6 +326,16 @@ class OrcaHand(Hand):
         with self._lock:
             self._target[:n] = np.clip(q, self._lo_all[:n], self._hi_all[:n])
             self._last_command = time.perf_counter()
+
+    def summary(self, t, x_ref, x) -> dict:
+        """``orca``: the command stream's rate and worst tick, and the command-to-motion
+        lag over the last ``TRACE_S`` s of the stream (:func:`.lag.command_lag`)."""
+        rows = list(self._trace)
+        out = dict(self.stream_stats)
+        if rows:
+            tt, c, q = (np.array([r[k] for r in rows]) for k in range(3))
+            out.update({f"command_to_motion_{k}": v for k, v in command_lag(tt, c, q).items()})
+        return {"orca": out}
 
     def hold(self) -> None:
         """Freeze the target at the command being streamed now (keeps the grip force)."""
@@ -347,6 +375,14 @@ class OrcaHand(Hand):
             self._thread.join(2.0)
             self._thread = None
 
+
+#: connects tried while a motor does not answer its ping (the port is let go of in between
+#: with torque as it was: before, a flaky ping disconnected, which turns torque off and
+#: drops a held pen)
+CONNECT_ATTEMPTS = 3
+
+#: how much of the stream the command-to-motion lag is fitted over (s)
+TRACE_S = 120.0
 
 _OPEN: "weakref.WeakSet[OrcaHand]" = weakref.WeakSet()
 
