@@ -23,6 +23,7 @@ from ..axes import axes_of
 from ..axes import log as note
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
 from ..mujoco.hand import check_joint_set
+from ..mujoco.scene import DEFAULT_SCENE
 from .description import HandDescription
 from .fingers import finger_names
 from .scene import Scene, build_spec
@@ -92,7 +93,7 @@ class DescribedHand(MujocoHand):
         """The generic pipeline (:func:`jacctl_hands.grasping.pipeline.make_grasp`)."""
         from .pipeline import make_grasp
 
-        desc = cls.description_for(config)
+        desc = cls.description_with_pen(config)
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
             f"{len(desc.controlled)} joints")
         if config.fingers_only and not desc.wrist:
@@ -109,6 +110,24 @@ class DescribedHand(MujocoHand):
             f"J singular values {f['singular_values_mm_per_rad']} mm/rad")
         return size_poses(Sf, dj, log=log)  # grip poses from the reach box, validated
 
+    @classmethod
+    def description_with_pen(cls, config) -> HandDescription:
+        """``description_for(config)`` with the pen of ``hand.pen_*`` in its scene."""
+        from .pens import requested, scene_overrides
+
+        desc = cls.description_for(config)
+        want = requested(config)
+        if want:
+            desc = dataclasses.replace(desc, scene={**desc.scene, **scene_overrides(
+                want, desc.scene, DEFAULT_SCENE)})
+        return desc
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        from .pens import material_of_description
+
+        return material_of_description(cls.description_for(config))
+
     def _grasp_file(self, desc: HandDescription) -> Path:
         path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
         if path is None or not path.exists():
@@ -120,7 +139,7 @@ class DescribedHand(MujocoHand):
 
     def _build(self):
         desc = self.description()
-        path = self._grasp_file(desc)
+        path = self.pen_grasp(self._grasp_file(desc), {**DEFAULT_SCENE, **desc.scene})
         grasp = Grasp.load(path)
         fingers = self.config.fingers_only and desc.wrist
         check_joint_set(path, grasp.controlled, self.controlled(desc),

@@ -50,8 +50,19 @@ class MujocoHandConfig:
                           choices=("", "pyramidal", "elliptic"))
     sim_servo_scale: float = param(1.0, "scale of every position servo's stiffness kp (kv by "
                                    "its square root); 1 = the scene's", "(0, 100]")
-    sim_pen_friction: float = param(-1.0, "sliding friction of the pen's geoms; -1 = the "
-                                    "scene's", "[-1, 10]")
+    sim_pen_friction: float = param(-1.0, "deprecated (use hand.pen_friction, which makes a "
+                                    "grasp for it): sliding friction of the shipped grasp's "
+                                    "pen; -1 = the scene's", "[-1, 10]")
+    # the pen (0 = the grasp file's); another pen gets its grasp made on first use and
+    # cached (jacctl_hands.grasping.pens; the ranges the search is checked on are there)
+    pen_radius: float = param(0.0, "pen radius (m), 0.003-0.015; 0 = the grasp's", "[0, 1]")
+    pen_length: float = param(0.0, "pen length, tip to top (m), 0.10-0.20; 0 = the grasp's",
+                              "[0, 1]")
+    tip_offset: float = param(0.0, "tip distance from the grip (m), 0.05-0.12; 0 = the "
+                              "grasp's", "[0, 1]")
+    pen_mass: float = param(0.0, "pen mass (kg), 0.005-0.040; 0 = the grasp's", "[0, 1]")
+    pen_friction: float = param(0.0, "pen sliding friction, 0.4-1.5; 0 = the grasp's",
+                                "[0, 10]")
 
 
 @dataclass(frozen=True)
@@ -112,6 +123,25 @@ class MujocoHand(SimulatedHand):
         return []
 
     @classmethod
+    def grasp_material(cls, config) -> str:
+        """What this hand's grasp depends on besides the pen and the search (its model):
+        part of the cache key of the grasps made for other pens (:mod:`..grasping.pens`)."""
+        raise JacctlError(f"hand {cls.__name__} cannot make grasps for other pens "
+                          "(hand.pen_*): it has no grasp maker")
+
+    @classmethod
+    def grasp_search(cls, config) -> dict:
+        """The config's search settings a grasp depends on (part of the cache key)."""
+        return dict(axes=axes_of(config, note=False), fingers_only=bool(config.fingers_only))
+
+    def pen_grasp(self, path, defaults: dict):
+        """The grasp file for the configured pen: ``path`` (the hand's), or the grasp made
+        and cached for another pen (:func:`jacctl_hands.grasping.pens.grasp_for_pen`)."""
+        from ..grasping.pens import grasp_for_pen
+
+        return grasp_for_pen(type(self), self.config, Path(path), defaults)
+
+    @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:
         """Find and validate a grasp for ``jacctl grasp``: the grasp file's content (with
         ``validation``, a report with ``passed`` and ``failed``). ``search`` holds the
@@ -126,6 +156,14 @@ class MujocoHand(SimulatedHand):
                             f"(jacctl_hands.api), not {type(config).__name__}")
         self.config = config
         self.axes = axes_of(config)
+        from ..grasping.pens import check
+
+        check(config)  # a pen outside the checked sizes: one line, before anything moves
+        if config.sim_pen_friction >= 0:
+            log.warning("jacctl: hand.sim_pen_friction is deprecated (goes in the next "
+                        "release): hand.pen_friction=%g makes a grasp for that friction; "
+                        "sim_pen_friction still only changes the shipped grasp's pen",
+                        config.sim_pen_friction)
         if len(config.push_force) != 3:
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 

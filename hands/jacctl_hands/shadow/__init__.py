@@ -93,9 +93,26 @@ class ShadowHand(MujocoHand):
         """Shadow's own tripod fit and remount, then the shared steps (:mod:`.grasp`)."""
         from .grasp import make_grasp
 
+        from ..grasping.pens import requested, scene_overrides
+        from .scene import DEFAULT_SCENE
+
         squeeze = search.get("squeeze") or (None,)
+        pen = scene_overrides(requested(config), {}, DEFAULT_SCENE)
         return make_grasp(squeeze[0], axes_of(config, note=False), log=log,
-                          fingers_only=config.fingers_only)
+                          fingers_only=config.fingers_only, pen=pen)
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        """The asset files and this scene's defaults (the cache key of other pens' grasps)."""
+        import json
+
+        from ..grasping.pens import file_digest
+        from .scene import DEFAULT_SCENE
+
+        d = asset_dir()
+        return json.dumps(dict(assets=file_digest(*(d / f for f in (
+            "manipulate_pen.xml", "robot.xml", "shared.xml"))), scene=DEFAULT_SCENE),
+            sort_keys=True)
 
     def wrist(self) -> list[str]:
         return list(WRIST)
@@ -108,7 +125,10 @@ class ShadowHand(MujocoHand):
         from .scene import build_spec, pen_ends
 
         fingers = self.config.fingers_only
-        path = self.config.grasp or (DATA_FINGERS if fingers else DATA)
+        from .scene import DEFAULT_SCENE
+
+        path = self.pen_grasp(self.config.grasp or (DATA_FINGERS if fingers else DATA),
+                              DEFAULT_SCENE)
         grasp = Grasp.load(path)
         check_joint_set(path, grasp.controlled,
                         finger_names(CONTROLLED, WRIST) if fingers else CONTROLLED,

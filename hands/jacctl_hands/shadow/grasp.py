@@ -136,16 +136,17 @@ def remount_tip_below_wrist(m, d, scene, settle_s=3.0):
     return sc, S, d2
 
 
-def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0):
-    """Full deterministic pipeline -> shadow.json dict.
+def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0, pen=None):
+    """Full deterministic pipeline -> shadow.json dict; ``pen``: scene keys of another pen
+    (``pen_radius``, ``pen_length``, ``tip_offset``, ``pen_mass``, ``friction``).
 
     The squeeze is set up with the finger servos at kp x5 (``settle_grasp``); the
     servos are then stiffened to ``finger_kp_scale`` / ``wrist_kp_scale`` with the
     same commands, which raises the grip force accordingly (bounded by the
     actuators' force ranges) and shortens the servo lag the estimator sees.
     """
-    ik = ik_grip()
-    sc = dict(DEFAULT_SCENE)
+    sc = dict(DEFAULT_SCENE, **(pen or {}))
+    ik = ik_grip(pen_radius=float(sc["pen_radius"]))
     sc["tip_sign"] = 1.0            # tip on the index/thumb side, forearm above
     pos, quat, _ = mount_from_grip(ik["grip"], ik["axis"], sc["tip_sign"],
                                    sc["tip_offset"], tip_world=(0, 0, tip_gap))
@@ -170,22 +171,22 @@ def make(squeeze=3.0, tip_gap=0.006, finger_kp_scale=20.0, wrist_kp_scale=4.0):
     )
 
 
-def make_grasp(squeeze=None, axes="xyz", log=print, fingers_only=False) -> dict:
+def make_grasp(squeeze=None, axes="xyz", log=print, fingers_only=False, pen=None) -> dict:
     """:func:`make`, validated like every hand's grasp (``jacctl grasp --hand shadow
     --wrist-assisted``);
     with ``fingers_only`` the grasp of the finger joints, the wrist held
     (:func:`make_fingers_only`)."""
     if fingers_only:
-        return make_fingers_only(squeeze, axes, log)
+        return make_fingers_only(squeeze, axes, log, pen)
     log("shadow: its own tripod fit and remount, the shared settle, poses and validation")
-    dj = make(*([squeeze] if squeeze else []))
+    dj = make(*([squeeze] if squeeze else []), pen=pen)
     # the sweep leaves the tip ~4 mm from where it started (the pen settles in the grip;
     # 3.9 mm with the shipped grasp), which the runs absorb: 20/20 seeds complete
     dj["validation"] = validate(ShadowScene(dj["scene"], axes), dj, sweep_end_mm=5.0)
     return dj
 
 
-def make_fingers_only(squeeze=None, axes="xyz", log=print) -> dict:
+def make_fingers_only(squeeze=None, axes="xyz", log=print, pen=None) -> dict:
     """The fingers-only grasp (wrist held at its grip command): candidates of :func:`make`
     restricted to the finger joints (:func:`jacctl_hands.grasping.fingers.fingers_only`),
     ranked by the circle the fingers reach (up to the default 5 mm radius; more buys
@@ -200,7 +201,7 @@ def make_fingers_only(squeeze=None, axes="xyz", log=print) -> dict:
         "reach, poses and validation")
     ranked = []
     for sq in ([squeeze] if squeeze else FINGERS_SQUEEZE):
-        dj = make(sq)
+        dj = make(sq, pen=pen)
         dj, Sf = restrict(ShadowScene(dj["scene"], axes), dj, WRIST)
         f = dj["fingers_only"]
         log(f"  squeeze {sq} N: reach box {f['reach_box_mm'][0]} x {f['reach_box_mm'][1]} mm, "

@@ -1,0 +1,106 @@
+"""Pens as hand options (hand.pen_*): the range, the cache key, the cache's reuse."""
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jacctl import ConfigError
+from jacctl_hands.grasping import pens
+from jacctl_hands.wuji import DATA, WujiHand
+
+
+def _key(cls, config, pen):
+    return pens.cache_key(cls.plugin_name, cls.grasp_material(config), pen,
+                          cls.grasp_search(config))
+
+
+def test_cache_key_changes_with_the_pen_and_nothing_else():
+    pen = dict(pen_radius=0.009, pen_length=0.13, tip_offset=0.08, pen_mass=0.01,
+               pen_friction=1.5)
+    a = WujiHand.Config(pen_radius=0.009)
+    other_run = WujiHand.Config(pen_radius=0.009, max_rate=0.3, start_noise=0.0,
+                                markers=False, push_at=5.0)
+    assert _key(WujiHand, a, pen) == _key(WujiHand, other_run, pen)
+    assert _key(WujiHand, a, pen) == _key(WujiHand, a, dict(pen, pen_radius=0.009 + 1e-12))
+    for field, v in (("pen_radius", 0.010), ("pen_length", 0.15), ("tip_offset", 0.09),
+                     ("pen_mass", 0.02), ("pen_friction", 1.0)):
+        assert _key(WujiHand, a, pen) != _key(WujiHand, a, dict(pen, **{field: v})), field
+    assert _key(WujiHand, a, pen) != _key(WujiHand, WujiHand.Config(axes="xy"), pen)
+
+
+def test_a_pen_outside_the_range_is_refused_in_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "jacctl.cli", "run", "--hand", "wuji", "--set",
+                        "hand.pen_radius=0.02", "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "hand.pen_radius=0.02: outside [0.003, 0.015] m" in lines[0]
+    assert not (tmp_path / "r").exists()
+    for field, v, text in (("pen_friction", 0.2, "outside [0.4, 1.5],"),
+                           ("tip_offset", 0.3, "outside [0.05, 0.12] m"),
+                           ("pen_mass", 0.001, "outside [0.005, 0.04] kg")):
+        with pytest.raises(ConfigError, match=rf"hand\.{field}={v:g}: {re.escape(text)}"):
+            WujiHand(WujiHand.Config(**{field: v}))
+
+
+def test_the_shipped_pen_uses_the_shipped_grasp(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    shipped = json.loads(DATA.read_text())["scene"]
+    cfg = WujiHand.Config(pen_radius=shipped["pen_radius"], markers=False)
+    h = WujiHand(cfg)
+    assert h.pen_grasp(DATA, shipped) == DATA
+    assert not (tmp_path / "jacctl").exists()
+
+
+def test_a_second_run_reuses_the_cached_grasp(tmp_path, monkeypatch, caplog):
+    """The first open makes the grasp (here the search is replaced by the shipped grasp with
+    the heavier pen in its scene, to keep this test fast), the second finds it in the cache."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    calls = []
+
+    def search(cls, config, log=print, **kw):
+        calls.append(config.pen_mass)
+        dj = json.loads(DATA.read_text())
+        dj["scene"]["pen_mass"] = config.pen_mass
+        return dj
+
+    monkeypatch.setattr(WujiHand, "make_grasp", classmethod(search))
+    cfg = WujiHand.Config(pen_mass=0.02, markers=False)
+    h = WujiHand(cfg)
+    with caplog.at_level("WARNING", logger="jacctl"):
+        h.open(np.random.default_rng(0))
+    made = [r.getMessage() for r in caplog.records if "making a grasp" in r.getMessage()]
+    assert calls == [0.02] and len(made) == 1 and "20 g" in made[0]
+    files = list((tmp_path / "jacctl" / "grasps").glob("wuji-*.json"))
+    assert len(files) == 1
+    pen_body = h.model.body("pen").id
+    assert h.model.body_mass[pen_body] == pytest.approx(0.02, rel=1e-6)
+    h.close()
+    caplog.clear()
+    h2 = WujiHand(cfg)
+    with caplog.at_level("WARNING", logger="jacctl"):
+        h2.open(np.random.default_rng(0))
+    assert calls == [0.02]  # no second search
+    assert not [r for r in caplog.records if "making a grasp" in r.getMessage()]
+    h2.close()
+
+
+def test_a_failed_grasp_is_refused_naming_the_check_and_the_pens_held(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+
+    def search(cls, config, log=print, **kw):
+        dj = json.loads(DATA.read_text())
+        dj["validation"] = dict(passed=False, failed=["sweep seed 0", "circle"])
+        return dj
+
+    monkeypatch.setattr(WujiHand, "make_grasp", classmethod(search))
+    h = WujiHand(WujiHand.Config(pen_radius=0.014, markers=False))
+    with pytest.raises(Exception) as e:
+        h.open(np.random.default_rng(0))
+    msg = str(e.value)
+    assert "\n" not in msg and "sweep seed 0, circle" in msg and "radius 14 mm" in msg
+    assert "the shipped pen (radius 6 mm" in msg
