@@ -125,13 +125,33 @@ def _hand_check(name, plugin) -> tuple[bool | None, str]:
         hand.open(np.random.default_rng(0))
         hand.run_dir = None
         nq = getattr(getattr(hand, "model", None), "nq", "?")
+        view = _scene_view(hand)
         hand.close()
     except Exception as exc:  # noqa: BLE001  (a missing asset package, a bad file: one line)
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if "--set hand." in msg:  # a generic hand that needs its own files, not a fault
             return None, f"hand {name}: needs configuration ({msg})"
         return False, f"hand {name}: {msg}"
-    return True, f"hand {name}: model builds (nq={nq})"
+    if view is not None and view.get("ok") is False:
+        from jacctl_plugins.aruco.sensor import no_view_line
+
+        return False, f"hand {name}: model builds (nq={nq}) but --sensor aruco cannot run: " \
+            + no_view_line(view)
+    return True, f"hand {name}: model builds (nq={nq})" + (
+        f", desk camera sees the pen marker ({view.get('mount', '?')})" if view else "")
+
+
+def _scene_view(hand):
+    """How the scene's desk camera was placed (jacctl_hands.markers), None without markers."""
+    model = getattr(hand, "model", None)
+    if model is None:
+        return None
+    try:
+        from jacctl_hands.markers import geometry
+    except ImportError:
+        return None
+    g = geometry(model)
+    return None if g is None else g.get("view", {})
 
 
 def doctor_checks():

@@ -151,23 +151,43 @@ def grasp_for_pen(cls, config, shipped: Path, defaults: dict) -> Path:
         write_grasp(dj, tmp)
         tmp.replace(path)
     rep = dj.get("validation", {})
-    if not rep.get("passed", False):
+    shipped_rep = json.loads(Path(shipped).read_text()).get("validation", {})
+    new = new_failures(rep, shipped_rep)
+    if new:
         raise JacctlError(
             f"hand {name}: the grasp made for the pen ({describe(pen)}) failed its validation "
-            f"({', '.join(rep.get('failed', ['?']))}); this hand holds: "
-            f"{'; '.join(held_pens(name, base))} (docs/results.md, Pens)")
+            f"({', '.join(new)}, which the shipped grasp passes); this hand holds: "
+            f"{'; '.join(held_pens(name, base, shipped_rep))} (docs/results.md, Pens)")
     return path
 
 
-def held_pens(name: str, base: dict) -> list[str]:
-    """The shipped pen and the cached pens of hand ``name`` whose grasps passed."""
+def _kind(check: str) -> str:
+    """``sweep seed 0`` -> ``sweep``, ``gravity tilt az 90`` -> ``gravity tilt``."""
+    return check.split(" seed ")[0].split(" az ")[0]
+
+
+def new_failures(rep: dict, shipped: dict) -> list[str]:
+    """The failed checks of ``rep`` whose kind the shipped grasp's validation ``shipped``
+    passes (a check the hand's own grasp fails too, e.g. orca-sim's model-based circle,
+    says nothing about the pen). A report without ``passed`` fails as a whole."""
+    if "passed" not in rep:
+        return ["no validation"]
+    if rep["passed"]:
+        return []
+    known = {_kind(c) for c in shipped.get("failed", [])}
+    return [c for c in rep.get("failed", ["?"]) if _kind(c) not in known]
+
+
+def held_pens(name: str, base: dict, shipped: dict) -> list[str]:
+    """The shipped pen and the cached pens of hand ``name`` whose grasps passed (no check
+    failed that ``shipped``, the shipped grasp's validation, passes)."""
     out = [f"the shipped pen ({describe(base)})"]
     for p in sorted(cache_dir().glob(f"{name}-*.json")):
         try:
             dj = json.loads(p.read_text())
         except (OSError, ValueError):
             continue
-        if dj.get("validation", {}).get("passed") and "pen" in dj:
+        if "pen" in dj and not new_failures(dj.get("validation", {}), shipped):
             out.append(describe(dj["pen"]))
     return out
 

@@ -99,7 +99,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     best = dropped = None
     for ik_seed in p["ik_seeds"]:
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
-        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}")
+        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}"
+            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else ""))
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
         S = Scene(desc, sc)

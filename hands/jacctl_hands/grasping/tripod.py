@@ -9,6 +9,12 @@ angles) asks for
 * the thumb's pad opposite the fingers' pads (thumb side vs. the fingers' mean side);
 * the thumb axially between the fingers, the fingers side by side within
   ``finger_gap`` of the thumb and at least ``finger_gap`` from each other (m);
+* fingers not crossed: of the starts, the best fit whose fingers' pads lie along the pen
+  in the order of their first joints (not the middle finger reaching past the index
+  toward the tip) is kept; when every start crosses them, the fit is made again with
+  that order required (``order``). A crossed tripod held (the fingers pass through each
+  other: they do not collide) but lost the pen in the sweep and the model-based circle:
+  the example hand's 9 mm pen and a left Wuji hand;
 * the joints near mid-range and at least ``margin`` (fraction of range) from the ends;
 * in a second pass, the pen at least ``clearance`` (m) from every other hand geom and
   no two fingertips overlapping.
@@ -32,8 +38,9 @@ from .scene import Scene
 
 def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
               n_starts: int = 6, clearance: float = 0.002, margin: float = 0.1,
-              finger_gap: float = 0.018):
-    """Joint angles, grip point and pen axis of a tripod (see the module doc)."""
+              finger_gap: float = 0.018, order: bool = False):
+    """Joint angles, grip point and pen axis of a tripod (see the module doc); ``order``:
+    the fingers' pads along the pen in the order of their first joints (no crossing)."""
     sc = dict(scene or {}, mount_pos=[0, 0, 0], mount_quat=[1, 0, 0, 0])
     S = Scene(desc, sc)
     m = S.m
@@ -92,10 +99,13 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
         r.append(2 * (wh[0] + fm / (np.linalg.norm(fm) + 1e-9)))
         r.append([100 * (s[0] - np.mean(s[1:]))])
         r.append([100 * s[0]])                               # c = the thumb's grip point
+        base = [d.xanchor[ch[0]] @ u for ch in chains] if order else None
         for i in range(1, len(s)):                          # fingers side by side on the axis
             r.append([300 * max(0.0, abs(s[i] - s[0]) - finger_gap)])
             for k in range(i + 1, len(s)):
-                r.append([300 * max(0.0, finger_gap - abs(s[i] - s[k]))])
+                gap = abs(s[i] - s[k]) if base is None else \
+                    np.sign(base[k] - base[i]) * (s[k] - s[i])
+                r.append([300 * max(0.0, finger_gap - gap)])
         r.append(0.05 * (q - qmid))
         a = (q - lo) / (hi - lo)
         r.append(5 * (np.where(a < margin, margin - a, 0)
@@ -122,6 +132,7 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
     bl = np.concatenate([lo, root_pos - span, [-np.pi / 2, -np.pi]])
     bh = np.concatenate([hi, root_pos + span, [np.pi / 2, np.pi]])
     best = None
+    fits = []
     for _ in range(n_starts):
         setq(lo + (hi - lo) * rng.uniform(0.25, 0.75, len(joints)))
         tips = [d.xpos[p.body] + d.xmat[p.body].reshape(3, 3) @ p.point for p in pads]
@@ -133,13 +144,28 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
         x0 = np.clip(x0, bl + 1e-6, bh - 1e-6)
         sol = least_squares(lambda x: res(x, False), x0, bounds=(bl, bh), max_nfev=2000)
         sol = least_squares(res, sol.x, bounds=(bl, bh), max_nfev=2000)
-        if best is None or sol.cost < best.cost:
-            best = sol
+        q, c, u = unpack(sol.x)
+        setq(q, c, u)
+        fits.append((bool(crossed_fingers(m, d, pads, chains, c, u)), sol.cost, len(fits), sol))
+    best = min(fits, key=lambda f: f[:3])[3]  # the best fit whose fingers do not cross
     q, c, u = unpack(best.x)
     setq(q, c, u)
     # the tip end: the one pointing away from the hand's root (the wrist above the paper)
     tip_dir = u if (c - root_pos) @ u >= 0 else -u
     qpos = d.qpos.copy()
+    crossed = crossed_fingers(m, d, pads, chains, c, u)
+    if crossed and not order:
+        return tripod_ik(desc, scene, seed, n_starts, clearance, margin, finger_gap,
+                         order=True)
     return dict(qpos=qpos, joints=joints, grip=c, tip_dir=tip_dir, cost=float(best.cost),
-                fun=best.fun,
-                root=root_pos, finger_dir=fingers_pos - root_pos)
+                fun=best.fun, root=root_pos, finger_dir=fingers_pos - root_pos,
+                ordered=order, crossed=crossed)
+
+
+def crossed_fingers(m, d, pads, chains, c, u) -> list[tuple[int, int]]:
+    """Finger pairs (indices into ``pads``, the thumb 0) whose pads lie along the pen axis
+    ``u`` in the other order than their chains' first joints: crossed fingers."""
+    s = [(d.xpos[p.body] + d.xmat[p.body].reshape(3, 3) @ p.point - c) @ u for p in pads]
+    base = [d.xanchor[ch[0]] @ u for ch in chains]
+    return [(i, k) for i in range(1, len(pads)) for k in range(i + 1, len(pads))
+            if (s[k] - s[i]) * (base[k] - base[i]) < 0]

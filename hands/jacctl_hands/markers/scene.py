@@ -55,6 +55,7 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
         c = np.asarray(view["camera_target"], float)
         spec.worldbody.add_light(name="desk_light", pos=[c[0], c[1], c[2] + 1.0],
                                  dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
+    pen_marker_size = float(view.get("pen_marker_size", pen_marker_size))
     normal = np.asarray(view["marker_normal"], float)
     groups = view["geomgroup"]
     view = {k: v for k, v in view.items() if k not in ("has_light", "marker_normal",
@@ -89,9 +90,19 @@ def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_l
     desk_top = float(d.site_xpos[paper][2]) if paper >= 0 else None
     desk_half = float(min(m.geom_size[desk][:2])) if desk >= 0 else None
     groups = camera_groups(m)
+    cam_kw = {k: kw[k] for k in ("fovy", "width", "height") if k in kw}
     view = choose_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
-                       desk_top=desk_top, desk_half=desk_half, groups=groups,
-                       **{k: kw[k] for k in ("fovy", "width", "height") if k in kw})
+                       desk_top=desk_top, desk_half=desk_half, groups=groups, **cam_kw)
+    if not view["ok"] and mount != "top":  # a hand the placement was not tuned on
+        from .fallback import wider_view
+
+        first = view
+        view = wider_view(m, configs, pb, body, tip_local, grip_span(m, qpos, pb), stem=stem,
+                          thickness=thickness, groups=groups, desk_top=desk_top,
+                          desk_half=desk_half, **cam_kw)
+        view["first_search"] = {"tried": first["tried"], "rejected": first["rejected"]}
+        if "camera_pos" not in view:
+            view = dict(first, wider=view)
     if "camera_pos" not in view:
         raise ValueError(f"no desk-camera view fits this scene: {view}")
     d.qpos[:] = qpos

@@ -63,6 +63,16 @@ def load_tip_file(path: str) -> np.ndarray:
     return off
 
 
+def no_view_line(view: dict) -> str:
+    """One line for a scene whose view search found no camera that sees the pen marker."""
+    rej = ", ".join(f"{k} {n}" for k, n in view.get("rejected", {}).items() if n)
+    return (f"the scene has no desk-camera view that sees the pen marker and the desk "
+            f"board unoccluded over the grip poses ({view.get('tried', '?')} views tried: "
+            f"{rej}); set sensor.camera=NAME (a camera of the model), or another pen "
+            f"(hand.pen_length / hand.tip_offset: the marker needs free shaft beside the "
+            f"fingers), or --sensor ground-truth")
+
+
 class ArucoSensor(Sensor):
     """Pen tip from ArUco markers in camera images (a webcam, or a rendered MuJoCo camera)."""
 
@@ -152,6 +162,9 @@ class ArucoSensor(Sensor):
             raise JacctlError("this scene has no ArUco markers: set hand.markers=true, or "
                               "build it with jacctl_hands.markers.add_scene_markers (or use "
                               "sensor ground-truth)")
+        view = g.get("view", {})
+        if view.get("ok") is False and not self.config.camera:
+            raise JacctlError(no_view_line(view))
         return Layout.from_geometry(g), g
 
     def _layout_webcam(self):
