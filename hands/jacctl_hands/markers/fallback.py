@@ -10,7 +10,8 @@ as it is, so the hands it already serves keep their views. This one adds
   stem beyond the top end facing sideways (a top end that ends inside the palm);
 * marker sizes 20 mm (fits between the grip and the tip of a short shaft) and 40 mm
   (seen from farther away);
-* camera elevations 15-85 deg every 10 deg and azimuths every 10 deg;
+* camera elevations 15-85 deg every 10 deg and azimuths every 15 deg, the occlusion
+  test on at most :data:`MAX_CHECKS` views per marker place;
 
 and returns the first size's best passing view, or the best rejected one of all
 (``ok`` False) with every rejection counted.
@@ -27,7 +28,11 @@ from .view import choose_view, pen_marker_mounts
 #: marker sizes (m) the wider search tries, in order
 SIZES = (0.03, 0.02, 0.04)
 ELEVATIONS = tuple(range(15, 90, 10))
-AZIMUTHS = tuple(range(0, 360, 10))
+AZIMUTHS = tuple(range(0, 360, 15))
+#: views of one marker place that get the occlusion test (the best predicted first): an
+#: occluded place is given up after these, which bounds the search (unbounded, a scene
+#: with no view took 570 s on 2 shared cores)
+MAX_CHECKS = 24
 
 
 def _radial(z, radius, stem, thickness, tilt_deg, k, n_az=8):
@@ -84,7 +89,8 @@ def wider_view(m, configs, pen_body: int, body, tip_local, grip_span, *, stem: f
     for size in sizes:
         mounts = more_mounts(body, tip_local, grip_span, stem, thickness, size)
         v = choose_view(m, configs, pen_body, mounts, tip_local, pen_marker_size=size,
-                        groups=groups, elevations=ELEVATIONS, azimuths=AZIMUTHS, **kw)
+                        groups=groups, elevations=ELEVATIONS, azimuths=AZIMUTHS,
+                        max_checks=MAX_CHECKS, **kw)
         tried += v["tried"]
         for k, n in v["rejected"].items():
             total[k] = total.get(k, 0) + n

@@ -139,7 +139,7 @@ def choose_view(m, configs, pen_body: int, mounts, tip_local, *,
                 max_view_deg: float = 65.0, frame_margin: float = 0.1, min_distance=0.15,
                 board_offsets=(0.10, 0.13, 0.16), azimuths=range(0, 360, 15),
                 elevations=(25, 35, 45, 55, 65, 75), sigma_px: float = CORNER_NOISE_PX,
-                groups=RENDERED_GROUPS) -> dict:
+                groups=RENDERED_GROUPS, max_checks: int | None = None) -> dict:
     """The pen-marker mount, desk camera and board placement of a scene, chosen from it.
 
     ``configs``: the scene's qpos over the grip and excitation (:func:`grip_configurations`;
@@ -158,7 +158,8 @@ def choose_view(m, configs, pen_body: int, mounts, tip_local, *,
     the smallest predicted tip error (:func:`tip_sigma`, worst configuration). Returns the
     placement (``mount``, ``marker_pos``, ``marker_quat``, ``camera_pos``, ``camera_target``,
     ``desk_origin``, ``desk_yaw``) and the view's figures; ``ok = False`` (the best
-    rejected view) when none passed."""
+    rejected view) when none passed. ``max_checks``: at most that many views of a mount get
+    the occlusion test (the best predicted first; None: all)."""
     half_pen = pen_marker_size * (1 + 2 * MARGIN) / 2
     half_desk = desk_marker_size * (1 + 2 * MARGIN) / 2
     plate = _plate_points(half_pen)
@@ -248,7 +249,7 @@ def choose_view(m, configs, pen_body: int, mounts, tip_local, *,
         ou = np.einsum("kj,nij->nki", sq4 * half_pen, Rms) + pms[:, None]
         tip_off = Rl.T @ (np.asarray(tip_local, float) - np.asarray(mpos, float))
         for sig, fig, place, desk_pts in sorted(views(Rms, pms, pts, mk, ou, tip_off),
-                                                key=lambda c: c[0]):
+                                                key=lambda c: c[0])[:max_checks]:
             cam = place["camera_pos"]
             seen = bool(_visible(m, datas[0], cam, pts[0][8:9], groups).all())  # centre first
             for dq, p in zip(datas, pts):
