@@ -47,9 +47,9 @@ def check(config) -> None:
     for name, (_, lo, hi, unit, _what) in PENS.items():
         v = float(getattr(config, name, 0.0) or 0.0)
         if v and not lo - 1e-12 <= v <= hi + 1e-12:
-            raise ConfigError(f"hand.{name}={v:g}: outside [{lo:g}, {hi:g}]{' ' + unit if unit else ''}"
-                              f", the pens the grasp search is checked on (0 = the grasp "
-                              f"file's pen)")
+            unit = f" {unit}" if unit else ""
+            raise ConfigError(f"hand.{name}={v:g}: outside [{lo:g}, {hi:g}]{unit}, the pens "
+                              "the grasp search is checked on (0 = the grasp file's pen)")
     if getattr(config, "pen_length", 0) and getattr(config, "tip_offset", 0) \
             and config.tip_offset >= config.pen_length - 0.02:
         raise ConfigError(f"hand.tip_offset={config.tip_offset:g} m: the grip must lie at "

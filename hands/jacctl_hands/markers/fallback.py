@@ -14,7 +14,8 @@ as it is, so the hands it already serves keep their views. This one adds
   test on at most :data:`MAX_CHECKS` views per marker place;
 
 and returns the first size's best passing view, or the best rejected one of all
-(``ok`` False) with every rejection counted.
+(``ok`` False) with every rejection counted. Both searches hold a plate that faces
+sideways to a stricter view angle (:func:`choose_lit_view`, :data:`SIDE_VIEW_DEG`).
 """
 
 from __future__ import annotations
@@ -78,6 +79,44 @@ def more_mounts(body, tip_local, grip_span, stem: float = 0.01, thickness: float
     return out
 
 
+#: largest angle between the camera ray and a side-facing marker's normal (its normal
+#: within 60 deg of horizontal in the keyframe): such a plate is lit mostly by the
+#: camera's headlight, so it needs a frontal view. A shaft tag on a left Wuji hand at
+#: 64.9 deg (the first search's 65 deg limit) rendered dark grey on grey and was never
+#: detected (the run aborted, sensor stale); the same mount at 48.6 deg was (0.58 mm in
+#: the first frame). Plates facing up keep the 65 deg limit (orca-sim's top end: 63 deg).
+SIDE_VIEW_DEG = 50.0
+
+
+def choose_lit_view(m, configs, pen_body: int, mounts, tip_local, *, max_view_deg=65.0,
+                    side_view_deg=SIDE_VIEW_DEG, **kw) -> dict:
+    """:func:`.view.choose_view` one mount at a time, in order, the first that passes
+    winning (as there), with ``side_view_deg`` for a mount whose plate faces sideways in
+    the keyframe and ``max_view_deg`` for the others; ``tried``/``rejected`` summed."""
+    import mujoco
+
+    from ..rotations import mat_from_quat
+
+    d = mujoco.MjData(m)
+    d.qpos[:] = configs[0]
+    mujoco.mj_kinematics(m, d)
+    Rb = d.xmat[pen_body].reshape(3, 3)
+    total, tried, first_bad = {}, 0, None
+    for mount in mounts:
+        nz = float((Rb @ mat_from_quat(mount[2])[:, 2])[2])
+        lim = max_view_deg if nz > np.sin(np.radians(30.0)) else min(max_view_deg,
+                                                                      side_view_deg)
+        v = choose_view(m, configs, pen_body, [mount], tip_local, max_view_deg=lim, **kw)
+        tried += v["tried"]
+        for k, n in v["rejected"].items():
+            total[k] = total.get(k, 0) + n
+        if v["ok"]:
+            return dict(v, tried=tried, rejected=total)
+        if first_bad is None and "camera_pos" in v:
+            first_bad = v
+    return dict(first_bad or {}, ok=False, tried=tried, rejected=total)
+
+
 def wider_view(m, configs, pen_body: int, body, tip_local, grip_span, *, stem: float,
                thickness: float, groups, sizes=SIZES, **kw) -> dict:
     """The wider search (module doc): for each marker size in ``sizes``, every place of
@@ -88,7 +127,7 @@ def wider_view(m, configs, pen_body: int, body, tip_local, grip_span, *, stem: f
     best_bad, tried = None, 0
     for size in sizes:
         mounts = more_mounts(body, tip_local, grip_span, stem, thickness, size)
-        v = choose_view(m, configs, pen_body, mounts, tip_local, pen_marker_size=size,
+        v = choose_lit_view(m, configs, pen_body, mounts, tip_local, pen_marker_size=size,
                         groups=groups, elevations=ELEVATIONS, azimuths=AZIMUTHS,
                         max_checks=MAX_CHECKS, **kw)
         tried += v["tried"]

@@ -9,7 +9,7 @@ import numpy as np
 from ..rotations import mat_from_quat
 from . import add_markers
 from .poses import grip_configurations, grip_span
-from .view import camera_groups, choose_view, pen_marker_mounts
+from .view import camera_groups, pen_marker_mounts
 
 
 def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *,
@@ -21,10 +21,12 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
     ``qpos``/``ctrl``: the grasp keyframe; ``controlled``: the actuator names the grip
     poses ``grip_poses`` command. :func:`grip_configurations` poses the scene over the
     excitation, :func:`pen_marker_mounts` lists the marker places (``mount = "top"``: the
-    top end only), :func:`choose_view` picks mount, camera and board. A scene without a
-    light gets one (no shadows). ``mass``: of each pen-marker geom (0: visual only). Other
-    keywords go to :func:`add_markers`. Returns the geometry (with ``view``); logs a
-    warning when no candidate passed (the best rejected one is used)."""
+    top end only), :func:`.fallback.choose_lit_view` (:func:`.view.choose_view` per
+    mount) picks mount, camera and board, and :func:`.fallback.wider_view` when that
+    finds none. A scene without a light gets one (no shadows). ``mass``: of each
+    pen-marker geom (0: visual only). Other keywords go to :func:`add_markers`. Returns
+    the geometry (with ``view``); logs a warning when no candidate passed (the best
+    rejected one is used)."""
     body = spec.body(pen_body)
     site = spec.site(tip_site)
     if body is None or site is None:
@@ -91,10 +93,11 @@ def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_l
     desk_half = float(min(m.geom_size[desk][:2])) if desk >= 0 else None
     groups = camera_groups(m)
     cam_kw = {k: kw[k] for k in ("fovy", "width", "height") if k in kw}
-    view = choose_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
-                       desk_top=desk_top, desk_half=desk_half, groups=groups, **cam_kw)
+    from .fallback import choose_lit_view, wider_view
+
+    view = choose_lit_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
+                           desk_top=desk_top, desk_half=desk_half, groups=groups, **cam_kw)
     if not view["ok"] and mount != "top":  # a hand the placement was not tuned on
-        from .fallback import wider_view
 
         first = view
         view = wider_view(m, configs, pb, body, tip_local, grip_span(m, qpos, pb), stem=stem,

@@ -250,6 +250,16 @@ class ArucoSensor(Sensor):
             dets = self.detector.detect(img)
             seen |= set(dets)
             if self.paper.add(dets):
+                if self.sim and self.layout.pen_id not in seen and not self.config.camera:
+                    # the hand holds still: a marker unseen now stays unseen (stale later)
+                    view = (model_geometry(self.hand.model) or {}).get("view", {})
+                    raise JacctlError(
+                        f"the desk camera sees the desk board but not the pen marker (id "
+                        f"{self.layout.pen_id}) in the first frames (the scene's view: "
+                        f"{view.get('mount', '?')}, {view.get('pen_px_min', '?')} px, "
+                        f"{view.get('view_angle_deg_max', '?')} deg off its normal); set "
+                        f"sensor.camera=NAME (a camera of the model), another pen "
+                        f"(hand.pen_length / hand.tip_offset), or --sensor ground-truth")
                 return
         raise JacctlError(
             f"the paper frame needs >= 2 of the desk markers {sorted(self.layout.desk)} in "
