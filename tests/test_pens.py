@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jacctl import ConfigError
-from jacctl_hands.grasping import pens
+from jacctl_hands.mujoco import pens
 from jacctl_hands.wuji import DATA, WujiHand
 
 

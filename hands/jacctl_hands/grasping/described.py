@@ -113,7 +113,7 @@ class DescribedHand(MujocoHand):
     @classmethod
     def description_with_pen(cls, config) -> HandDescription:
         """``description_for(config)`` with the pen of ``hand.pen_*`` in its scene."""
-        from .pens import requested, scene_overrides
+        from ..mujoco.pens import requested, scene_overrides
 
         desc = cls.description_for(config)
         want = requested(config)
@@ -124,7 +124,7 @@ class DescribedHand(MujocoHand):
 
     @classmethod
     def grasp_material(cls, config) -> str:
-        from .pens import material_of_description
+        from ..mujoco.pens import material_of_description
 
         return material_of_description(cls.description_for(config))
 

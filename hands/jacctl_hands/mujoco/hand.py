@@ -54,7 +54,7 @@ class MujocoHandConfig:
                                     "grasp for it): sliding friction of the shipped grasp's "
                                     "pen; -1 = the scene's", "[-1, 10]")
     # the pen (0 = the grasp file's); another pen gets its grasp made on first use and
-    # cached (jacctl_hands.grasping.pens; the ranges the search is checked on are there)
+    # cached (jacctl_hands.mujoco.pens; the ranges the search is checked on are there)
     pen_radius: float = param(0.0, "pen radius (m), 0.003-0.015; 0 = the grasp's", "[0, 1]")
     pen_length: float = param(0.0, "pen length, tip to top (m), 0.10-0.20; 0 = the grasp's",
                               "[0, 1]")
@@ -125,7 +125,7 @@ class MujocoHand(SimulatedHand):
     @classmethod
     def grasp_material(cls, config) -> str:
         """What this hand's grasp depends on besides the pen and the search (its model):
-        part of the cache key of the grasps made for other pens (:mod:`..grasping.pens`)."""
+        part of the cache key of the grasps made for other pens (:mod:`.pens`)."""
         raise JacctlError(f"hand {cls.__name__} cannot make grasps for other pens "
                           "(hand.pen_*): it has no grasp maker")
 
@@ -136,8 +136,8 @@ class MujocoHand(SimulatedHand):
 
     def pen_grasp(self, path, defaults: dict):
         """The grasp file for the configured pen: ``path`` (the hand's), or the grasp made
-        and cached for another pen (:func:`jacctl_hands.grasping.pens.grasp_for_pen`)."""
-        from ..grasping.pens import grasp_for_pen
+        and cached for another pen (:func:`jacctl_hands.mujoco.pens.grasp_for_pen`)."""
+        from .pens import grasp_for_pen
 
         return grasp_for_pen(type(self), self.config, Path(path), defaults)
 
@@ -156,7 +156,7 @@ class MujocoHand(SimulatedHand):
                             f"(jacctl_hands.api), not {type(config).__name__}")
         self.config = config
         self.axes = axes_of(config)
-        from ..grasping.pens import check
+        from .pens import check
 
         check(config)  # a pen outside the checked sizes: one line, before anything moves
         if config.sim_pen_friction >= 0:

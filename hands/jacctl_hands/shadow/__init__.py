@@ -44,6 +44,8 @@ class ShadowHand(MujocoHand):
     finger joints, the wrist held (default), or 13 with the wrist
     (``hand.fingers_only=false``)."""
 
+    plugin_name = "shadow"  # its messages and its pen grasps' cache files use it
+
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
         fingers_only: bool = param(True, "write with the 11 finger joints, the wrist held at "
@@ -93,7 +95,7 @@ class ShadowHand(MujocoHand):
         """Shadow's own tripod fit and remount, then the shared steps (:mod:`.grasp`)."""
         from .grasp import make_grasp
 
-        from ..grasping.pens import requested, scene_overrides
+        from ..mujoco.pens import requested, scene_overrides
         from .scene import DEFAULT_SCENE
 
         squeeze = search.get("squeeze") or (None,)
@@ -106,7 +108,7 @@ class ShadowHand(MujocoHand):
         """The asset files and this scene's defaults (the cache key of other pens' grasps)."""
         import json
 
-        from ..grasping.pens import file_digest
+        from ..mujoco.pens import file_digest
         from .scene import DEFAULT_SCENE
 
         d = asset_dir()

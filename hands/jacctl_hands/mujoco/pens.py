@@ -128,7 +128,7 @@ def grasp_for_pen(cls, config, shipped: Path, defaults: dict) -> Path:
     want = requested(config)
     if not want:
         return shipped
-    from ..mujoco.hand import Grasp
+    from .hand import Grasp
 
     base = pen_of(Grasp.load(shipped).scene, defaults)
     pen = {**base, **want}
@@ -146,9 +146,7 @@ def grasp_for_pen(cls, config, shipped: Path, defaults: dict) -> Path:
         dj["pen"] = pen
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        from .pipeline import write_grasp
-
-        write_grasp(dj, tmp)
+        tmp.write_text(json.dumps(dj, indent=1, default=_plain))
         tmp.replace(path)
     rep = dj.get("validation", {})
     shipped_rep = json.loads(Path(shipped).read_text()).get("validation", {})
@@ -202,3 +200,14 @@ def material_of_description(desc) -> str:
     if desc.edit is not None:
         d["edit"] = f"{desc.edit.__module__}.{desc.edit.__qualname__}"
     return json.dumps(d, sort_keys=True, default=str)
+
+
+def _plain(o):
+    """numpy values in a grasp file's content, as JSON."""
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(type(o))
