@@ -149,13 +149,7 @@ def revalidate(desc: HandDescription, path: str | Path, quick: bool = True) -> d
     return validate(S, dj, quick=quick)
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(type(o))
-
-
 def write_grasp(dj: dict, path: str | Path) -> None:
-    Path(path).write_text(json.dumps(dj, indent=1, default=_json_default))
+    from ..mujoco.pens import plain_json
+
+    Path(path).write_text(json.dumps(dj, indent=1, default=plain_json))

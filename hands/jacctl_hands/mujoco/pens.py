@@ -146,7 +146,7 @@ def grasp_for_pen(cls, config, shipped: Path, defaults: dict) -> Path:
         dj["pen"] = pen
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(dj, indent=1, default=_plain))
+        tmp.write_text(json.dumps(dj, indent=1, default=plain_json))
         tmp.replace(path)
     rep = dj.get("validation", {})
     shipped_rep = json.loads(Path(shipped).read_text()).get("validation", {})
@@ -202,7 +202,7 @@ def material_of_description(desc) -> str:
     return json.dumps(d, sort_keys=True, default=str)
 
 
-def _plain(o):
+def plain_json(o):
     """numpy values in a grasp file's content, as JSON."""
     import numpy as np
 
