@@ -24,6 +24,7 @@ from ..axes import log as note
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
 from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
+from ..mujoco.scene import DEFAULT_SCENE
 from .description import HandDescription
 from .fingers import finger_names
 from .scene import Scene, build_spec
@@ -93,7 +94,7 @@ class DescribedHand(MujocoHand):
         """The generic pipeline (:func:`jacctl_hands.grasping.pipeline.make_grasp`)."""
         from .pipeline import make_grasp
 
-        desc = cls.description_for(config)
+        desc = cls.description_with_pen(config)
         if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
             desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
@@ -115,6 +116,24 @@ class DescribedHand(MujocoHand):
     def profiles(self) -> dict:
         return dict(self.description().actuators)
 
+    @classmethod
+    def description_with_pen(cls, config) -> HandDescription:
+        """``description_for(config)`` with the pen of ``hand.pen_*`` in its scene."""
+        from ..mujoco.pens import requested, scene_overrides
+
+        desc = cls.description_for(config)
+        want = requested(config)
+        if want:
+            desc = dataclasses.replace(desc, scene={**desc.scene, **scene_overrides(
+                want, desc.scene, DEFAULT_SCENE)})
+        return desc
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        from ..mujoco.pens import material_of_description
+
+        return material_of_description(cls.description_for(config))
+
     def _grasp_file(self, desc: HandDescription) -> Path:
         path = Path(self.config.grasp) if self.config.grasp else \
             profile_grasp(desc.grasp_path(), self.config.actuator)
@@ -127,7 +146,7 @@ class DescribedHand(MujocoHand):
 
     def _build(self):
         desc = self.description()
-        path = self._grasp_file(desc)
+        path = self.pen_grasp(self._grasp_file(desc), {**DEFAULT_SCENE, **desc.scene})
         grasp = Grasp.load(path)
         fingers = self.config.fingers_only and desc.wrist
         check_joint_set(path, grasp.controlled, self.controlled(desc),

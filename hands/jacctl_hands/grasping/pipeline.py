@@ -122,7 +122,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     best = dropped = None
     for ik_seed in p["ik_seeds"]:
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
-        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}")
+        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}"
+            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else ""))
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
         S = Scene(stiff, sc)
@@ -174,13 +175,7 @@ def revalidate(desc: HandDescription, path: str | Path, quick: bool = True) -> d
     return validate(S, dj, quick=quick)
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(type(o))
-
-
 def write_grasp(dj: dict, path: str | Path) -> None:
-    Path(path).write_text(json.dumps(dj, indent=1, default=_json_default))
+    from ..mujoco.pens import plain_json
+
+    Path(path).write_text(json.dumps(dj, indent=1, default=plain_json))

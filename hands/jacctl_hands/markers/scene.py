@@ -14,7 +14,7 @@ from jacctl import cache
 from ..rotations import mat_from_quat
 from . import add_markers
 from .poses import grip_configurations, grip_span
-from .view import camera_groups, choose_view, pen_marker_mounts
+from .view import camera_groups, pen_marker_mounts
 
 
 def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *,
@@ -26,10 +26,12 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
     ``qpos``/``ctrl``: the grasp keyframe; ``controlled``: the actuator names the grip
     poses ``grip_poses`` command. :func:`grip_configurations` poses the scene over the
     excitation, :func:`pen_marker_mounts` lists the marker places (``mount = "top"``: the
-    top end only), :func:`choose_view` picks mount, camera and board. A scene without a
-    light gets one (no shadows). ``mass``: of each pen-marker geom (0: visual only). Other
-    keywords go to :func:`add_markers`. Returns the geometry (with ``view``); logs a
-    warning when no candidate passed (the best rejected one is used)."""
+    top end only), :func:`.fallback.choose_lit_view` (:func:`.view.choose_view` per
+    mount) picks mount, camera and board, and :func:`.fallback.wider_view` when that
+    finds none. A scene without a light gets one (no shadows). ``mass``: of each
+    pen-marker geom (0: visual only). Other keywords go to :func:`add_markers`. Returns
+    the geometry (with ``view``); logs a warning when no candidate passed (the best
+    rejected one is used)."""
     body = spec.body(pen_body)
     site = spec.site(tip_site)
     if body is None or site is None:
@@ -66,6 +68,7 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
         c = np.asarray(view["camera_target"], float)
         spec.worldbody.add_light(name="desk_light", pos=[c[0], c[1], c[2] + 1.0],
                                  dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=False)
+    pen_marker_size = float(view.get("pen_marker_size", pen_marker_size))
     normal = np.asarray(view["marker_normal"], float)
     groups = view["geomgroup"]
     view = {k: v for k, v in view.items() if k not in ("has_light", "marker_normal",
@@ -82,7 +85,7 @@ def add_scene_markers(spec: mujoco.MjSpec, qpos, ctrl, controlled, grip_poses, *
 _VIEWS: dict = {}  # this process's views by cache key (no file read per scene build)
 #: the files whose code decides the view: a change to any of them misses the cache
 _SEARCH_CODE = tuple(Path(__file__).with_name(n) for n in ("scene.py", "view.py", "poses.py",
-                                                            "__init__.py"))
+                                                            "fallback.py", "__init__.py"))
 
 
 def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_local, stem,
@@ -103,9 +106,20 @@ def _choose_scene_view(spec, qpos, ctrl, controlled, grip_poses, pen_body, tip_l
     desk_top = float(d.site_xpos[paper][2]) if paper >= 0 else None
     desk_half = float(min(m.geom_size[desk][:2])) if desk >= 0 else None
     groups = camera_groups(m)
-    view = choose_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
-                       desk_top=desk_top, desk_half=desk_half, groups=groups,
-                       **{k: kw[k] for k in ("fovy", "width", "height") if k in kw})
+    cam_kw = {k: kw[k] for k in ("fovy", "width", "height") if k in kw}
+    from .fallback import choose_lit_view, wider_view
+
+    view = choose_lit_view(m, configs, pb, mounts, tip_local, pen_marker_size=pen_marker_size,
+                           desk_top=desk_top, desk_half=desk_half, groups=groups, **cam_kw)
+    if not view["ok"] and mount != "top":  # a hand the placement was not tuned on
+
+        first = view
+        view = wider_view(m, configs, pb, body, tip_local, grip_span(m, qpos, pb), stem=stem,
+                          thickness=thickness, groups=groups, desk_top=desk_top,
+                          desk_half=desk_half, **cam_kw)
+        view["first_search"] = {"tried": first["tried"], "rejected": first["rejected"]}
+        if "camera_pos" not in view:
+            view = dict(first, wider=view)
     if "camera_pos" not in view:
         raise ValueError(f"no desk-camera view fits this scene: {view}")
     d.qpos[:] = qpos
