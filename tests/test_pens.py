@@ -48,7 +48,7 @@ def test_a_pen_outside_the_range_is_refused_in_one_line(tmp_path):
 
 
 def test_the_shipped_pen_uses_the_shipped_grasp(tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("JACCTL_CACHE_DIR", str(tmp_path / "jacctl"))
     shipped = json.loads(DATA.read_text())["scene"]
     cfg = WujiHand.Config(pen_radius=shipped["pen_radius"], markers=False)
     h = WujiHand(cfg)
@@ -59,7 +59,7 @@ def test_the_shipped_pen_uses_the_shipped_grasp(tmp_path, monkeypatch):
 def test_a_second_run_reuses_the_cached_grasp(tmp_path, monkeypatch, caplog):
     """The first open makes the grasp (here the search is replaced by the shipped grasp with
     the heavier pen in its scene, to keep this test fast), the second finds it in the cache."""
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("JACCTL_CACHE_DIR", str(tmp_path / "jacctl"))
     calls = []
 
     def search(cls, config, log=print, **kw):
@@ -90,7 +90,7 @@ def test_a_second_run_reuses_the_cached_grasp(tmp_path, monkeypatch, caplog):
 
 
 def test_a_failed_grasp_is_refused_naming_the_check_and_the_pens_held(tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("JACCTL_CACHE_DIR", str(tmp_path / "jacctl"))
 
     def search(cls, config, log=print, **kw):
         dj = json.loads(DATA.read_text())

@@ -186,11 +186,6 @@ class MujocoHand(SimulatedHand):
         from .pens import check
 
         check(config)  # a pen outside the checked sizes: one line, before anything moves
-        if config.sim_pen_friction >= 0:
-            log.warning("jacctl: hand.sim_pen_friction is deprecated (goes in the next "
-                        "release): hand.pen_friction=%g makes a grasp for that friction; "
-                        "sim_pen_friction still only changes the shipped grasp's pen",
-                        config.sim_pen_friction)
         if len(config.push_force) != 3:
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 

@@ -43,7 +43,8 @@ log = logging.getLogger("jacctl")
 
 
 def check(config) -> None:
-    """Refuse, in one line naming the field and its range, a pen outside :data:`PENS`."""
+    """Refuse, in one line naming the field and its range, a pen outside :data:`PENS`; note
+    the deprecated ``hand.sim_pen_friction``."""
     for name, (_, lo, hi, unit, _what) in PENS.items():
         v = float(getattr(config, name, 0.0) or 0.0)
         if v and not lo - 1e-12 <= v <= hi + 1e-12:
@@ -55,6 +56,11 @@ def check(config) -> None:
         raise ConfigError(f"hand.tip_offset={config.tip_offset:g} m: the grip must lie at "
                           f"least 2 cm below the top of a hand.pen_length={config.pen_length:g}"
                           " m pen")
+    if getattr(config, "sim_pen_friction", -1) >= 0:
+        log.warning("jacctl: hand.sim_pen_friction is deprecated (goes in the next "
+                    "release): hand.pen_friction=%g makes a grasp for that friction; "
+                    "sim_pen_friction still only changes the shipped grasp's pen",
+                    config.sim_pen_friction)
 
 
 def requested(config) -> dict:
