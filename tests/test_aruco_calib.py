@@ -73,6 +73,7 @@ def charuco_views(tmp_path_factory):
     return folder, views
 
 
+@pytest.mark.slow
 def test_charuco_calibration_recovers_rendered_intrinsics(charuco_views):
     _, views = charuco_views
     r = calibrate_camera(views)

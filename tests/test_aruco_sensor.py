@@ -241,6 +241,7 @@ def test_crop_render_matches_the_full_frame_slice(model):
         src.close()
 
 
+@pytest.mark.slow
 def test_crop_loop_matches_full_frames_and_falls_back(model):
     crop, s_crop = run_sensor(model, 20, noise=0.0, blur=0.0, rate=30.0)
     full, s_full = run_sensor(model, 20, noise=0.0, blur=0.0, rate=30.0, render="full")

@@ -215,6 +215,7 @@ def _synthetic_run(path, letters=True, push=True):
     return path, task.duration
 
 
+@pytest.mark.slow
 def test_report_of_a_synthetic_letters_run(tmp_path):
     run, duration = _synthetic_run(tmp_path / "r")
     data = rep.report_run(run, tmp_path / "out")

@@ -24,6 +24,7 @@ def _jacctl(*args, env=None, cwd=None):
                           text=True, env=env, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_the_example_package_installs_with_pip_and_runs(tmp_path):
     """pip installs it (into a folder of its own, --no-deps: jacctl is already here); its
     entry point, description and shipped grasp file are found from the installed copy."""

@@ -100,6 +100,7 @@ def _wuji_toml(tmp_path, grasp):
     return p
 
 
+@pytest.mark.slow
 def test_a_toml_described_hand_opens_and_runs(tmp_path):
     toml = _wuji_toml(tmp_path, DATA["wuji"])
     res = jacctl.run(hand="mjcf", seed=0, duration=5, out=tmp_path / "r",

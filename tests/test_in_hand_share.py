@@ -84,6 +84,7 @@ def test_motion_share_weights_each_group_by_the_tip_motion_it_commands():
                                    "thumb": 0.0025 / 0.0426}, abs=1e-4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("hand", ["wuji", "orca-sim"])
 def test_a_hand_without_a_controlled_wrist_writes_in_the_hand(hand, tmp_path, monkeypatch):
     pytest.importorskip({"wuji": "aiowuji", "orca-sim": "orca_sim"}[hand])
@@ -96,6 +97,7 @@ def test_a_hand_without_a_controlled_wrist_writes_in_the_hand(hand, tmp_path, mo
     assert sum(s["motion_share"].values()) == pytest.approx(1, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_the_wrist_assisted_shadow_hand_moves_the_pen_with_its_wrist(tmp_path):
     res = jacctl.run(hand="shadow", seed=0, duration=6, out=tmp_path / "r",
                      set={"hand": {"markers": False, "fingers_only": False}}, figures=False)
@@ -105,6 +107,7 @@ def test_the_wrist_assisted_shadow_hand_moves_the_pen_with_its_wrist(tmp_path):
     assert s["motion_share"]["wrist"] > 0.5
 
 
+@pytest.mark.slow
 def test_the_fingers_only_shadow_hand_holds_its_wrist_and_writes_in_the_hand(tmp_path):
     res = jacctl.run(hand="shadow", seed=0, duration=4, out=tmp_path / "r", figures=False,
                      set={"hand": {"markers": False, "fingers_only": True}})

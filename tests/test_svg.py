@@ -189,6 +189,7 @@ def test_arcs_stay_exact_under_skew_and_reflection(tmp_path, transform):
     assert 30 < mid < 60
 
 
+@pytest.mark.slow
 def test_work_a_drawing_asks_for_is_bounded(tmp_path):
     from jacctl_tasks.paths import MAX_SEGMENTS
 
