@@ -23,7 +23,8 @@ from .gl import use_offscreen_gl_if_headless  # noqa: E402
 from .metrics import recovery, tracking_metrics  # noqa: E402
 from .errors import ConfigError, JacctlError, PluginError  # noqa: E402
 from .interfaces import (  # noqa: E402
-    Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand, Task, Timing,
+    Arm, ArmInfo, Controller, Estimator, Hand, HandInfo, Measurement, Sensor, SimulatedHand,
+    Task, Timing,
 )
 from .limits import GripBox, Limit, RangeLimit, RateLimit, UnsafeCommand  # noqa: E402
 from .loop import Loop, Phase, RunConfig, Step  # noqa: E402
@@ -33,7 +34,7 @@ from .api import plan, run  # noqa: E402
 
 __all__ = [
     # interfaces and the loop
-    "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement", "Phase", "RunConfig",
+    "Arm", "ArmInfo", "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement", "Phase", "RunConfig",
     "Sensor", "SimulatedHand", "Step", "Task", "Timing",
     # safety limits
     "GripBox", "Limit", "RangeLimit", "RateLimit", "UnsafeCommand",

@@ -70,7 +70,7 @@ def load_toml(path: str | Path) -> dict[str, dict[str, Any]]:
         if key not in (*KINDS, "run") or not isinstance(value, dict):
             raise ConfigError(
                 f"config file {path}: unexpected entry {key!r}; use tables "
-                f"[run], [hand], [sensor], [estimator], [controller], [task]"
+                f"[run], {', '.join(f'[{k}]' for k in KINDS)}"
             )
     return data
 
@@ -105,6 +105,9 @@ def plan(
                 f"{chosen['sensor']!r} by default, which is not installed; choose one with "
                 f"--sensor (known: {', '.join(sorted(pm.all()['sensor']))})"
             )
+    if "arm" not in chosen and "arm" in KINDS:  # the hand's own: a simulated arm in MuJoCo
+        arm = getattr(hand, "default_arm", DEFAULTS["arm"])
+        chosen["arm"] = arm if arm in pm.all()["arm"] else DEFAULTS["arm"]
     chosen = {kind: chosen.get(kind, DEFAULTS[kind]) for kind in KINDS}
     factories = {kind: pm.get(kind, chosen[kind]).factory for kind in KINDS}
 
@@ -184,7 +187,7 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     parts = parts or build(p, pm)
     loop_ = Loop(parts["hand"], parts["sensor"], parts["estimator"], parts["controller"],
                  parts["task"], p.run, on_step=lambda step: pm.step(step, parts),
-                 progress=progress)
+                 progress=progress, arm=parts.get("arm"))
     loop_.check()  # before any folder exists
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     folder = RunFolder.create(out, f"{stamp}-{p.names['hand']}-{p.names['task']}-s{p.run.seed}",
@@ -225,6 +228,7 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
     try:
         summary = summarize(p, outcome, time.perf_counter() - wall0, parts["task"],
                             parts["hand"], parts["sensor"], path, command)
+        summary.update(loop_.stage.summary())
         folder.write_text("summary.json", json.dumps(summary, indent=2) + "\n")
         if figures:
             try:
@@ -307,7 +311,8 @@ def summarize(p: Plan, outcome: Outcome, wall_s: float, task=None, hand=None,
     return {
         "status": outcome.status,
         "reason": outcome.reason,
-        **{k: p.names[k] for k in ("hand", "task", "sensor", "estimator", "controller")},
+        **{k: p.names[k] for k in ("hand", "task", "sensor", "estimator", "controller", "arm")
+           if k in p.names},
         "seed": p.run.seed,
         "task_axes": outcome.info.task_axes if outcome.info else None,
         "excitation_s": p.run.excitation_s,
@@ -332,6 +337,7 @@ def run(
     sensor: str | None = None,
     estimator: str | None = None,
     controller: str | None = None,
+    arm: str | None = None,
     seed: int | None = None,
     duration: float | None = None,
     config: str | Path | None = None,
@@ -354,7 +360,8 @@ def run(
         sets.setdefault("run", {})["seed"] = seed
     if duration is not None:
         sets.setdefault("run", {})["duration"] = duration
-    names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
+    names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller,
+                 arm=arm)
     pm = manager or PluginManager()
     return execute(plan(names, config, sets, pm), out, progress, pm, figures=figures,
                    on_step=on_step, overwrite=overwrite)

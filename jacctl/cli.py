@@ -122,7 +122,7 @@ def kind_options(command):
 @click.option("--speed", type=float, help="viewer pace: K times real time (default 1)")
 @click.option("--dry-run", is_flag=True,
               help="print the resolved config and the plan; do not open the hand")
-def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrite,
+def run(hand, task, sensor, estimator, controller, arm, seed, duration, out, overwrite,
         config_file, sets, text, svg_file, path_id, surface, disturbs, no_figures, quiet,
         video, video_fps, video_size, viewer, speed, dry_run):
     """Run the loop: grip, excitation, tracking; write a run folder with its summary."""
@@ -138,7 +138,8 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrit
     for spec in disturbs:
         for kind, values in parse_disturb(spec).items():
             overrides.setdefault(kind, {}).update(values)
-    names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller)
+    names = dict(hand=hand, task=task, sensor=sensor, estimator=estimator, controller=controller,
+                 arm=arm)
     pm = PluginManager()
     p = api.plan(names, config_file, overrides, pm)
     if dry_run:
@@ -155,7 +156,8 @@ def run(hand, task, sensor, estimator, controller, seed, duration, out, overwrit
         click.echo(
             f"jacctl run: hand={p.names['hand']} task={p.names['task']} "
             f"sensor={p.names['sensor']} estimator={p.names['estimator']} "
-            f"controller={p.names['controller']} seed={p.run.seed}", err=True)
+            f"controller={p.names['controller']} arm={p.names['arm']} seed={p.run.seed}",
+            err=True)
 
     progress = None if quiet else _Progress(sys.stderr)
     try:

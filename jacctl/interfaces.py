@@ -1,4 +1,4 @@
-"""The five interfaces every plugin implements: Hand, Sensor, Estimator, Controller, Task.
+"""The interfaces every plugin implements: Hand, Sensor, Estimator, Controller, Task, Arm.
 
 Conventions (see docs/architecture.md):
 
@@ -122,13 +122,15 @@ class Timing:
 class Hand(ABC):
     """A robot hand holding a pen: reads its controlled joints and takes position commands.
 
-    Class attribute ``default_sensor`` names the sensor a run uses when none is given.
+    Class attribute ``default_sensor`` names the sensor a run uses when none is given,
+    ``default_arm`` the arm (``"none"``: the hand stands still, today's hardware).
     """
 
     run_dir: Path | None = None
 
     info: HandInfo
     default_sensor: str = "ground-truth"
+    default_arm: str = "none"
 
     @classmethod
     def recommended(cls, config) -> dict[str, dict]:
@@ -170,6 +172,12 @@ class Hand(ABC):
     def pen_held(self) -> bool:
         """False once the hand knows the pen has been lost (simulation); True otherwise."""
         return True
+
+    def touching(self) -> bool | None:
+        """Whether the pen tip touches the paper now (a simulated sheet knows; a real hand
+        may have a contact sensor), or None where nobody knows. Logged every step
+        (``steps.csv`` column ``contact``); ``page.png`` draws only what touched."""
+        return None
 
     def summary(self, t: np.ndarray, x_ref: np.ndarray, x: np.ndarray) -> dict:
         """Extra ``summary.json`` entries (e.g. a disturbance's recovery) from the tracking
@@ -337,3 +345,86 @@ class Task(ABC):
         """Extra ``summary.json`` entries from the tracking phase (t since tracking start,
         references and true tips, (T, 3), m), e.g. per-letter errors. Default: none."""
         return {}
+
+    # pen up / pen down and the arm (docs/architecture.md "The arm"); defaults: no arm
+    def use_arm(self, arm: "ArmInfo") -> None:
+        """Told, before :meth:`reset`, what the run's arm can do (lift the pen, move the
+        base). Default: ignored (the pen stays down, the base still)."""
+
+    def arm_plan(self) -> list[tuple[float, float, np.ndarray]]:
+        """The arm's moves after :meth:`reset`: ``(t0, duration, offset)`` in tracking time,
+        in order; the loop starts each at ``t0``. Default: none."""
+        return []
+
+    def arm_offset(self, t: float) -> np.ndarray:
+        """The base offset the plan has at ``t`` (3,); :meth:`reference` includes it."""
+        return np.zeros(3)
+
+    def pen_down(self, t: float) -> bool:
+        """Whether the plan has the pen on the paper (writing) at ``t``."""
+        return True
+
+
+@dataclass(frozen=True)
+class ArmInfo:
+    """What a task needs to know of the arm to plan pen lifts and letter-to-letter moves.
+
+    moves: the arm can move the hand's base in the paper plane (letters are then placed
+        anywhere on the sheet, each written inside the fingers' reach).
+    lift: how far the arm lifts the pen between strokes (m); 0 = it cannot lift.
+    speed: the largest speed of a move (m/s).
+    settle_s: rest after each move before the pen writes again (s): the estimator does not
+        learn while the arm moves or settles (the tip's motion then is not the fingers').
+    reach: largest offset from the start the arm may take in each axis (m).
+    """
+
+    moves: bool = False
+    lift: float = 0.0
+    speed: float = 0.01
+    settle_s: float = 0.3
+    reach: float = 0.0
+
+
+class Arm(ABC):
+    """Positions the hand's base: a rigid offset in the paper frame, lifts and lowers.
+
+    The paper's arm "moved the hand between letters and did nothing else": it never
+    writes. Offsets are translations (m, paper frame, z up) of the hand's base from where it
+    was when the arm opened. ``move`` starts a smooth move and returns at once; ``where``
+    reports where the base is now. A hardware arm implements them with its vendor SDK
+    (docs/plugins.md, "An arm").
+    """
+
+    run_dir: Path | None = None
+    info: ArmInfo = ArmInfo()
+
+    def attach(self, hand: Hand) -> None:
+        """Called before the hand opens: raise :class:`jacctl.JacctlError` if this arm cannot
+        carry ``hand``; a simulated arm prepares the hand's scene here."""
+
+    def open(self, hand: Hand) -> None:
+        """Called once the hand is open (the grip made): take the base's start pose."""
+
+    @abstractmethod
+    def move(self, offset: np.ndarray, duration: float) -> None:
+        """Start moving the base to ``offset`` (3,) over ``duration`` s, at rest at both
+        ends (a raised-cosine profile or the arm's own smooth motion); returns at once."""
+
+    @abstractmethod
+    def where(self) -> np.ndarray:
+        """The base's offset now (3,), as the arm measures it."""
+
+    def moving(self) -> bool:
+        """Whether a move is under way."""
+        return False
+
+    def lift(self, height: float, duration: float) -> None:
+        """Lift the pen: the base ``height`` m above where it is."""
+        self.move(self.where() + np.array([0.0, 0.0, height]), duration)
+
+    def lower(self, height: float, duration: float) -> None:
+        """Set the pen down again: the base ``height`` m below where it is."""
+        self.move(self.where() - np.array([0.0, 0.0, height]), duration)
+
+    def close(self) -> None:
+        """Stop; a hardware arm holds where it is."""

@@ -45,6 +45,10 @@ A supervisor ends the run early and leaves the hand holding still when
 * the user interrupts (Ctrl-C) -> "aborted", and the KeyboardInterrupt goes on to the caller
   after the hand is held and closed.
 
+With an arm (:mod:`jacctl.arm`), the loop works in the hand's frame (the tip and the
+reference less the base's offset), starts the task's planned moves, and while a move runs
+or settles neither learns J nor gates outliers nor counts divergence.
+
 Every step is handed to ``on_step`` (the run folder's log, user callbacks); the loop
 itself keeps no rows, so its memory does not grow with the run's length.
 """
@@ -60,6 +64,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from .arm import ArmStage
 from .config import param
 from .errors import JacctlError
 from .excitation import CatmullRomSweep
@@ -140,6 +145,9 @@ class Step:
     q_cmd: np.ndarray
     J: np.ndarray
     updated: bool
+    contact: float = float("nan")  # 1 the tip touches the paper, 0 not, NaN unknown
+    arm: np.ndarray = field(default_factory=lambda: np.zeros(3))  # base offset (m)
+    pen: float = 1.0  # the plan's pen: 1 down (writing), 0 up
 
 
 @dataclass
@@ -187,11 +195,13 @@ class Loop:
         run: RunConfig = RunConfig(),
         on_step: Callable[[Step], None] | None = None,
         progress: Callable[[float, float, str, float], None] | None = None,
+        arm=None,
     ):
         self.hand, self.sensor, self.estimator = hand, sensor, estimator
         self.controller, self.task, self.cfg = controller, task, run
         self.on_step, self.progress = on_step, progress
         self.outcome = Outcome()
+        self.arm, self.stage = arm, ArmStage(arm)  # the arm's moves (jacctl.arm)
         self.limits: list = []
         self.meter: TimingMeter | None = None  # the run's measured timing, made in _run
         self.gate: OutlierGate | None = None  # the run's outlier gate, made in _run
@@ -240,9 +250,13 @@ class Loop:
         cfg, hand, out = self.cfg, self.hand, self.outcome
         period = self._checked if self._checked is not None else self.check()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
+        if self.arm is not None:
+            self.arm.attach(hand)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))
         out.info = info
         try:
+            if self.arm is not None:
+                self.arm.open(hand)
             own = hand.limits(info) if hasattr(hand, "limits") else []
             self.limits = default_limits(info, period, own)
             self.sensor.open(hand, np.random.default_rng(seeds[1]))
@@ -268,11 +282,14 @@ class Loop:
                 out.timing["frames_rejected"] = self.gate.rejected
             hand.hold()
             self.sensor.close()
+            if self.arm is not None:
+                self.arm.close()
             hand.close()
         return out
 
     def _run(self, info: HandInfo, out: Outcome) -> None:
-        cfg, hand, sensor, est = self.cfg, self.hand, self.sensor, self.estimator
+        cfg, hand, sensor, est, stage = (self.cfg, self.hand, self.sensor, self.estimator,
+                                         self.stage)
         axes = info.axes
         est.reset(len(axes), info.n)
         sweep = CatmullRomSweep(info.q_grip, info.grip_poses, cfg.sweep_s)
@@ -300,7 +317,8 @@ class Loop:
             pair_ok = m.valid and prev_t is not None and meter.interval_ok(m.t - prev_t)
             if m.valid and prev_t is not None and m.t <= prev_t:
                 m = type(m)(t=m.t, x=m.x, valid=False)  # not new: never data
-            x_e = np.asarray(m.x if m.raw is None else m.raw, float)  # what J is learned from
+            base = stage.offset()  # the arm's: the fingers move x - base (jacctl.arm)
+            x_e = np.asarray(m.x if m.raw is None else m.raw, float) - base  # J learns from
             if m.valid:
                 meter.age(age)
                 meter.tip(m.t, x_e, consecutive=pair_ok)
@@ -317,9 +335,10 @@ class Loop:
                 hand.hold()
                 continue
             misses = 0
-            x = np.asarray(m.x, float)
+            x = np.asarray(m.x, float) - base
             outlier = False
-            if tracking and pair_ok:  # where the last frame and the commands since put the tip
+            busy = stage.busy(m.t - t_start if tracking else None)  # an arm move, settling
+            if tracking and pair_ok and not busy:  # where the last frame and the commands since put the tip
                 asked = est.J @ history.moved(prev_t, m.t)
                 if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction
@@ -340,7 +359,7 @@ class Loop:
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
             pair_ok = pair_ok and bool(chain)  # chain holds only finite x_e: prev_e among them
-            if pair_ok and tau > t_excite and not frozen:
+            if pair_ok and tau > t_excite and not frozen and not busy:
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)
                     span = m.t - t_a
@@ -363,18 +382,23 @@ class Loop:
                 if not tracking:
                     tracking, t_start = True, m.t
                     hand.on_phase(PHASES[Phase.TRACK])
+                    stage.tell(self.task)
                     self.task.reset(x.copy(), np.array([lo, hi]) if lo is not None else None)
+                    stage.start(self.task)
                     tell_timing(est, meter)  # now measured over the excitation as well
                     tell_timing(self.controller, meter)
                     self.controller.reset(info, q_cmd.copy())
                 ts = out.tracking_s = m.t - t_start
                 if ts >= self.tracking_s:
                     return
+                stage.act(ts, est.J)  # the arm's moves due now
                 x_ref, xdot_ref = self.task.reference(ts)  # at capture: what x is compared to
+                x_ref = x_ref - stage.planned(ts)  # the fingers' part
                 x_now, r_now, v_now = x[axes], x_ref[axes], xdot_ref[axes]
                 if cfg.predict:  # act on now: the tip the commands sent since the capture
                     x_now = x_now + est.J @ history.moved(m.t)  # put it at,
-                    r_now, v_now = (a[axes] for a in self.task.reference(ts + age))  # and x*
+                    r_now, v_now = self.task.reference(ts + age)  # and x*
+                    r_now, v_now = (r_now - stage.planned(ts + age))[axes], v_now[axes]
                 q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
             q_new = self.guard(q_next, q_cmd, dt) if dt > 0 else q_cmd
@@ -388,10 +412,15 @@ class Loop:
             history.forget_before(chain[0][0] if chain else m.t)
 
             truth = m.truth if m.truth is not None else hand.true_tip()
-            step = Step(
-                t=tau, phase=phase, valid=True, x_ref=x_ref.copy(), x=x.copy(),
+            touch = hand.touching() if hasattr(hand, "touching") else None
+            step = Step(  # logged in the paper frame
+                t=tau, phase=phase, valid=True, x_ref=x_ref + stage.planned(m.t - t_start)
+                if tracking else x_ref.copy(), x=x + base,
                 x_true=np.full(3, np.nan) if truth is None else np.array(truth, float),
                 q=np.array(q, float), q_cmd=q_cmd.copy(), J=est.J.copy(), updated=updated,
+                contact=np.nan if touch is None else float(touch), arm=base.copy(),
+                pen=float(self.task.pen_down(m.t - t_start)) if tracking and
+                hasattr(self.task, "pen_down") else 1.0,
             )
             out.steps += 1
             if self.on_step:
@@ -405,7 +434,7 @@ class Loop:
             if not hand.pen_held():
                 out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"
                 return
-            bad_s = bad_s + dt if err_mm > cfg.diverge_mm else 0.0
+            bad_s = bad_s + dt if err_mm > cfg.diverge_mm and not busy else 0.0
             if bad_s > cfg.diverge_s:
                 out.status = "diverged"
                 out.reason = (

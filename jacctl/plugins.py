@@ -28,7 +28,7 @@ import pluggy
 
 from . import config as cfgmod
 from .errors import PluginError
-from .interfaces import Controller, Estimator, Hand, Sensor, Task
+from .interfaces import Arm, Controller, Estimator, Hand, Sensor, Task
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ KIND_TABLE = (
     Kind("estimator", Estimator, "rls"),
     Kind("controller", Controller, "damped-pinv"),
     Kind("task", Task, "circle"),
+    Kind("arm", Arm, "none"),
 )
 KINDS = tuple(k.name for k in KIND_TABLE)
 DEFAULTS = {k.name: k.default for k in KIND_TABLE}

@@ -4,7 +4,9 @@
 a write that fails (a full disk) is cut back to the last whole row and stops the run,
 so a killed or failed run keeps everything up to its last write. One row per control
 step: ``t, phase, valid, updated, x_ref_{x,y,z}, x_{x,y,z}, x_true_{x,y,z}, q_<joint>...,
-q_cmd_<joint>..., J_<row>_<col>...`` (SI units; phase 0 settle, 1 excite, 2 track).
+q_cmd_<joint>..., J_<row>_<col>..., contact, arm_{x,y,z}, pen`` (SI units; phase 0 settle,
+1 excite, 2 track; ``contact`` 1 where the tip touched the paper, 0 not, empty where nobody
+knows; ``arm_*`` the base's offset, ``pen`` the plan's pen, 1 down and 0 up).
 
 A folder in use holds ``.lock`` (made with an exclusive create, holding the pid); a
 second run on it refuses, and so does a run on a folder that already holds run data
@@ -35,7 +37,7 @@ from .plugins import hookimpl
 RUN_FILES = ("config.toml", "steps.csv", "summary.json")
 LOCK = ".lock"
 # what --overwrite removes besides RUN_FILES: the core's figures and the ink trace
-OLD_OUTPUTS = ("path.png", "error.png", "letters.png", "ink.png", "ink.csv")
+OLD_OUTPUTS = ("path.png", "error.png", "letters.png", "ink.png", "ink.csv", "page.png")
 
 
 def _plain(v: Any) -> Any:
@@ -65,6 +67,7 @@ class StepLog:
         cols += [f"{p}_{a}" for p in ("x_ref", "x", "x_true") for a in "xyz"]
         cols += [f"q_{j}" for j in joints] + [f"q_cmd_{j}" for j in joints]
         cols += [f"J_{a}_{j}" for a in axes for j in joints]
+        cols += ["contact", "arm_x", "arm_y", "arm_z", "pen"]
         self.columns = tuple(cols)
         self._fmt = ",".join(["%.9g"] * len(cols)) + "\n"
         try:
@@ -81,7 +84,7 @@ class StepLog:
 
     def append(self, s: Step) -> None:
         vals = np.concatenate([(s.t, s.phase, s.valid, s.updated), s.x_ref, s.x, s.x_true,
-                               s.q, s.q_cmd, s.J.ravel()])
+                               s.q, s.q_cmd, s.J.ravel(), (s.contact,), s.arm, (s.pen,)])
         self._pending.append(self._fmt % tuple(vals.tolist()))
         if len(self._pending) >= self.flush_every:
             self.flush()

@@ -1,4 +1,11 @@
-"""Task ``letters``: the capitals A-Z as single-stroke cubic Bezier glyphs.
+"""Task ``letters``: text in a single-stroke Hershey font, or the capitals A-Z as Bezier glyphs.
+
+``font`` (default ``futural``) is one of the Hershey fonts of the ``hershey-fonts``
+package (:mod:`.hershey`): lowercase, capitals, digits and punctuation, single-stroke
+vector glyphs, multi-stroke where a letter needs it (the dot of an i, the bar of a t),
+laid out in words, spaces and lines (a newline, or the two characters ``\n``) at cap
+height ``height``. ``font = "capitals"`` writes the 26 capitals below, made for jacctl,
+one stroke each, the glyphs of the paper's alphabet run.
 
 The glyphs were designed for jacctl (no font or other project's data): each letter
 is **one stroke** (the pen never lifts inside a letter; where a letter needs it, a
@@ -73,6 +80,7 @@ import numpy as np
 
 from jacctl import JacctlError, Plugin, hookimpl, param
 
+from . import hershey
 from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, place
 
 ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
@@ -182,10 +190,17 @@ class LettersTask(PathTask):
 
     @dataclass(frozen=True)
     class Config(PathConfig):
-        text: str = param(ALPHABET, "what to write: letters A-Z (any case) and spaces")
+        text: str = param(ALPHABET, "what to write: letters, digits, punctuation, spaces and "
+                          "line breaks (a newline or \\n) with a Hershey font; A-Z and spaces "
+                          "with font=capitals")
+        font: str = param("futural", "glyphs: a single-stroke Hershey font, or capitals "
+                          "(jacctl's 26 one-stroke Bezier capitals)",
+                          choices=("futural", "futuram", "rowmans", "scripts", "capitals"))
+        corner: float = param(35.0, "tangent turn (deg) above which the pen slows to a stop "
+                              "(a Hershey arc turns ~20 deg a vertex)", "[0, 180]")
         height: float = param(0.005, "letter (cap) height (m)", "(0, 0.1]")
-        spacing: float = param(0.3, "gap between letters on a line (fraction of the height)",
-                               "[0, 5]")
+        spacing: float = param(0.3, "gap between capitals on a line (fraction of the height; "
+                               "a Hershey glyph carries its own)", "[0, 5]")
         layout: str = param("auto", "line: side by side; inplace: each letter centred in the "
                             "same spot; auto: line if it fits the reach box, else in place",
                             choices=("auto", "line", "inplace"))
@@ -195,38 +210,52 @@ class LettersTask(PathTask):
                             "[1, 10000]")
 
     def __init__(self, config: Config = Config()):
-        bad = sorted({ch for ch in config.text if not (ch == " " or ch.upper() in GLYPHS)})
+        text = config.text.replace("\\n", "\n")
+        self.font = None if config.font == "capitals" else hershey.font(config.font)
+        if self.font is None:
+            bad = sorted({ch for ch in text if not (ch == " " or ch.upper() in GLYPHS)})
+            hint = "use the letters A-Z and spaces (font=capitals), or a Hershey font"
+        else:
+            bad = sorted({ch for ch in text if ch not in " \n" and not self.font.has(ch)})
+            hint = f"font {config.font} has {self.font.charset()!r}"
         if bad:
-            raise JacctlError(
-                f"task.text={config.text!r}: no glyph for {''.join(bad)!r}; "
-                "use the letters A-Z and spaces"
-            )
-        if not config.text.strip():
+            raise JacctlError(f"task.text={config.text!r}: no glyph for {''.join(bad)!r}; {hint}")
+        if not text.strip():
             raise JacctlError("task.text is empty: give at least one letter")
-        n = sum(ch != " " for ch in config.text) * config.repeat
+        n = sum(ch not in " \n" for ch in text) * config.repeat
         if n > MAX_LETTERS:
             raise JacctlError(f"task.text x task.repeat is {n} letters; at most {MAX_LETTERS} "
                               "are allowed in one run")
-        self.text = " ".join([config.text] * config.repeat)
-        self.letters = [(i, ch.upper()) for i, ch in enumerate(self.text) if ch != " "]
+        self.text = " ".join([text] * config.repeat)
+        up = self.font is None
+        self.letters = [(i, ch.upper() if up else ch) for i, ch in enumerate(self.text)
+                        if ch not in " \n"]
         super().__init__(config)
 
     def drawing(self, together: bool | None = None) -> Drawing:
         c = self.config
         together = c.layout != "inplace" if together is None else together
-        groups, x = [], 0.0
+        if self.font is not None:
+            return Drawing(self.font.layout(self.text, c.height, together), together=together)
+        groups, x, y = [], 0.0, 0.0
         for i, ch in enumerate(self.text):
+            if ch == "\n":
+                x, y = 0.0, y - hershey.LINE_PITCH * c.height
+                continue
             if ch == " ":
                 x += (0.6 + c.spacing) * c.height
                 continue
             ch = ch.upper()
-            ox = x if together else 0.0
-            groups.append([glyph_stroke(ch, c.height, (ox, 0.0), f"{i}:{ch}")])
+            o = (x, y) if together else (0.0, 0.0)
+            groups.append([glyph_stroke(ch, c.height, o, f"{i}:{ch}")])
             x += (glyph_width(ch) + c.spacing) * c.height
         return Drawing(groups, together=together)
 
     def _timeline(self, x0, reach):
         c = self.config
+        if self.arm is not None and self.arm.moves:  # the arm places every letter
+            self._drawing = self.drawing(together=True)
+            return super()._timeline(x0, reach)
         self._drawing = self.drawing()
         if c.layout == "auto" and reach is not None:
             try:  # a line, if the whole text fits at the requested height
@@ -246,7 +275,10 @@ class LettersTask(PathTask):
         for i, ch in self.letters:
             pcs = [p for p in self.trajectory.pieces if p.draw and p.label == f"{i}:{ch}"]
             t0, t1 = min(p.t0 for p in pcs), max(p.t1 for p in pcs)
-            m = (t >= t0) & (t <= t1) & np.isfinite(err)
+            inside = np.zeros(len(t), bool)  # its strokes only, not the travel between them
+            for p in pcs:
+                inside |= (t >= p.t0) & (t <= p.t1)
+            m = inside & np.isfinite(err)
             entry = {"letter": ch, "mean_xy_mm": None, "p95_xy_mm": None,
                      "t_start_s": round(t0, 3), "t_end_s": round(t1, 3)}
             if not m.any():

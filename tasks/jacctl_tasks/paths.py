@@ -478,13 +478,22 @@ class PathConfig:
                      "uniformly, or refuse (error)", choices=("shrink", "refuse"))
     margin: float = param(0.0, "margin kept inside the reach box per side, as a fraction of "
                           "its size (negative: the path may exceed the box)", "[-1, 0.45]")
+    sheet: tuple[float, ...] = param((0.1, 0.1), "the sheet (m, width height), centred where "
+                                     "the pen first touches it: with an arm that moves, the "
+                                     "drawing is laid out on it at its size or refused")
 
 
 class PathTask(Task):
-    """Base class: subclasses build a :class:`Drawing` in ``drawing()``."""
+    """Base class: subclasses build a :class:`Drawing` in ``drawing()``.
+
+    With an arm that lifts or moves (:meth:`use_arm`), the timeline is a
+    :class:`~.penup.LiftedTrajectory`: pen lifts between strokes, each placement unit (a
+    letter) written at its size inside the fingers' reach, the arm stepping between them.
+    """
 
     Config = PathConfig
     what = "path"
+    arm = None  # the run's ArmInfo, told before reset
 
     def __init__(self, config=None):
         self.config = config if config is not None else type(self).Config()
@@ -495,12 +504,102 @@ class PathTask(Task):
     def drawing(self) -> Drawing:
         raise NotImplementedError
 
-    def _timeline(self, x0, reach) -> Trajectory:
+    def use_arm(self, arm) -> None:
+        self.arm = arm
+
+    def lifted(self) -> bool:
+        """Whether this run lifts the pen (an arm that lifts or moves)."""
+        return self.arm is not None and (self.arm.lift > 0 or self.arm.moves)
+
+    def _timeline(self, x0, reach):
+        if self.lifted():
+            return self._lifted_timeline(np.asarray(x0, float), reach)
         c = self.config
         strokes, self.placement = place(self._drawing, x0, reach, fit=c.fit, margin=c.margin,
                                         where=c.place, what=self.what)
         return Trajectory(strokes, np.asarray(x0, float)[:2], float(np.asarray(x0)[2]),
                           c.speed, c.ramp, c.corner)
+
+    def _lifted_timeline(self, x0, reach):
+        from .penup import LiftedTrajectory
+
+        c, a = self.config, self.arm
+        groups = [g for g in self._drawing.groups if g]
+        if not groups:
+            raise JacctlError(f"{self.what}: nothing to draw")
+        if not a.moves:  # lifts only: placed in the reach as without an arm
+            strokes, self.placement = place(self._drawing, x0, reach, fit=c.fit,
+                                            margin=c.margin, where=c.place, what=self.what)
+            units = [(np.zeros(2), strokes)]
+        else:
+            units, self.placement = self._arm_units(groups, x0, reach)
+        return LiftedTrajectory(units, x0, c.speed, c.ramp, c.corner, arm_speed=a.speed,
+                                lift=a.lift, hand_lift=0.0, settle_s=a.settle_s)
+
+    def _arm_units(self, groups, x0, reach):
+        """Each group at its place on the sheet (the drawing at its size, centred at the tip
+        ``x0``) with the arm offset that puts it in the middle of the reach box."""
+        c, a = self.config, self.arm
+        allst = [s for g in groups for s in g]
+        lo, hi = bbox(allst)
+        size = hi - lo
+        sheet = np.asarray(c.sheet, float)
+        if sheet.shape != (2,) or not np.all(sheet > 0):
+            raise JacctlError(f"task.sheet={c.sheet}: expected width and height (m) > 0")
+        units = [bbox(g) for g in groups] if not self._drawing.together or len(groups) > 1 \
+            else [(lo, hi)]
+        unit = np.max([h - lw for lw, h in units], axis=0)
+        k = 1.0
+        reach = None if reach is None else np.asarray(reach, float)
+        if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
+            reach = None
+        if reach is not None:
+            room = (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                need = np.where(unit > 0, room / unit, np.inf)
+            k = float(min(1.0, need.min()))
+            if k < 1.0 - 1e-9 and (c.fit == "refuse" or k <= 0):
+                raise JacctlError(
+                    f"{self.what}: a letter ({_dims(unit)}) does not fit the fingers' reach "
+                    f"measured during the excitation ({_dims(reach[1] - reach[0])}); make it "
+                    "smaller or set task.fit=shrink")
+            centre = (reach[0, :2] + reach[1, :2]) / 2
+        else:
+            centre = x0[:2]
+        if np.any(k * size > sheet + 1e-12):
+            raise JacctlError(
+                f"{self.what}: {_dims(k * size)} does not fit the sheet ({_dims(sheet)}, "
+                "task.sheet); write less, smaller (task.height), or on a larger sheet")
+        mid = (lo + hi) / 2
+        placed, offsets = [], []
+        for g in groups:
+            st = [s.transformed(k, x0[:2] - k * mid) for s in g]
+            glo, ghi = bbox(st)
+            off = (glo + ghi) / 2 - centre
+            if np.any(np.abs(off) > a.reach + 1e-9):
+                raise JacctlError(
+                    f"{self.what}: a letter lies {1e3 * float(np.abs(off).max()):.1f} mm from "
+                    f"the start, beyond the arm's reach of {1e3 * a.reach:g} mm (arm.reach)")
+            placed.append((off, st))
+            offsets.append(off)
+        rec = {"scale": round(k, 6), "placed": "on the sheet, each letter in the reach by the "
+               "arm", "size_mm": _mm(size * k), "letter_mm": _mm(unit * k),
+               "sheet_mm": _mm(sheet)}
+        if reach is not None:
+            rec["reach_mm"] = _mm(reach[1, :2] - reach[0, :2])
+        return placed, rec
+
+    def arm_plan(self):
+        tr = self.trajectory
+        return tr.arm_plan() if hasattr(tr, "arm_plan") else []
+
+    def arm_offset(self, t):
+        tr = self.trajectory
+        return tr.arm_offset(t) if hasattr(tr, "arm_offset") else np.zeros(3)
+
+    def pen_down(self, t):
+        tr = self.trajectory
+        return tr.pen_down(t) if hasattr(tr, "pen_down") else True
 
     def reset(self, x0, reach=None) -> None:
         self.trajectory = None  # free the first table before the anchored one is built

@@ -132,7 +132,7 @@ class DescribedHand(MujocoHand):
         if m.nq != grasp.qpos.size or m.nu != grasp.ctrl.size:
             raise JacctlError(f"grasp file {path} does not fit the model of hand {desc.name!r}")
         if not (self.config.markers or self.config.surface == "paper"):
-            return m, grasp
+            return (self._compile(spec) if self.mount_joints else m), grasp
         if self.config.markers:  # the shared placement: chosen from the scene
             from ..markers import add_scene_markers
 
@@ -145,7 +145,7 @@ class DescribedHand(MujocoHand):
             mujoco.mj_kinematics(m, d)
             add_paper(spec, d.site("pen_tip").xpos.copy(), self.config.paper_stiffness,
                       self.config.paper_friction)
-        return spec.compile(), grasp
+        return self._compile(spec), grasp
 
     def paper_press(self) -> float:
         return self.config.paper_press

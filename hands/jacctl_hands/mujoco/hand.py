@@ -25,6 +25,7 @@ from jacctl import recovery
 
 from ..axes import axes_of, deprecated_task, log
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
+from .mount import Mount, add_mount_joints
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,17 @@ class MujocoHand(SimulatedHand):
     lost_contact_s = 0.5
 
     Config = MujocoHandConfig
+    #: the simulated arm (``--arm sim``) sets this before ``open``: the scene then gets
+    #: slide joints under the hand's root (:mod:`.mount`) and ``self.mount`` moves them
+    mount_joints = False
+    default_arm = "sim"
+
+    def _compile(self, spec) -> mujoco.MjModel:
+        """The scene compiled, with the arm's mount joints when an arm asked for them
+        (a hand's ``_build`` compiles through this)."""
+        if self.mount_joints:
+            add_mount_joints(spec)
+        return spec.compile()
 
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
@@ -157,6 +169,8 @@ class MujocoHand(SimulatedHand):
         self.pen_start = self.data.xpos[self.pen_body].copy()
         self.paper_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "paper")
         self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
+        self._touch = False
+        self.mount = Mount(model) if self.mount_joints else None
         self._last_contact_t = self.data.time
 
         lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
@@ -215,13 +229,19 @@ class MujocoHand(SimulatedHand):
         n = int(round((t - self.data.time) / dt))
         c = self.config
         t0, t1 = c.push_at, c.push_at + c.push_s
-        if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
+        mount = self.mount
+        if mount is not None:
+            mount.apply(self.data)  # a still mount: held where it is, at rest
+        moving = mount is not None and mount.moving(self.data.time, self.data.time + n * dt)
+        if not moving and (t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1):
             if n > 0:
                 mujoco.mj_step(self.model, self.data, nstep=n)
             return
-        for _ in range(n):  # step by step only while a push may start or end
+        for _ in range(n):  # step by step only while a push may start or end, or a move runs
             on = t0 <= self.data.time < t1
             self.data.xfrc_applied[self.pen_body, :3] = c.push_force if on else 0.0
+            if moving:
+                mount.apply(self.data)
             mujoco.mj_step(self.model, self.data)
         self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
@@ -244,12 +264,18 @@ class MujocoHand(SimulatedHand):
 
     def _record_ink(self) -> None:
         d = self.data
+        self._touch = False
         for c in d.contact[: d.ncon]:
             pair = {int(c.geom1), int(c.geom2)}
             if self.paper_geom in pair and pair & self.pen_geoms:
                 tip = d.site_xpos[self.tip_id]
                 self.ink.append((float(d.time), float(tip[0]), float(tip[1])))
+                self._touch = True
                 return
+
+    def touching(self) -> bool | None:
+        """Whether the tip touched the sheet at the last read (None: no sheet)."""
+        return self._touch if self.paper_geom >= 0 else None
 
     def close(self) -> None:
         """Write ``ink.csv`` (where the tip touched the paper) into the run folder."""
@@ -265,8 +291,18 @@ class MujocoHand(SimulatedHand):
 
     def command(self, q) -> None:
         self.data.ctrl[self.ids] = q
-        if self.in_hand is not None:  # from the start of tracking
+        if self.in_hand is not None:  # from the start of tracking; over strokes only
+            if self.mount is not None and self._mount_busy():
+                self._moved = True  # the arm's motion, reported as the arm's (not in-hand)
+                return
+            if getattr(self, "_moved", False):  # re-anchor the grip after a move
+                self._moved = False
+                self.in_hand.start(self.data)
             self.in_hand.add(self.data)
+
+    def _mount_busy(self) -> bool:
+        """The mount moved within the last 0.3 s (a move, and the grip settling after it)."""
+        return self.mount.moving(self.data.time - 0.3, self.data.time)
 
     def observe(self, step) -> None:
         """Told every logged step (the ``jacctl_step`` hook of :mod:`jacctl_hands.mjcf`):
@@ -290,7 +326,9 @@ class MujocoHand(SimulatedHand):
         return self.data.site_xpos[self.tip_id].copy()
 
     def pen_held(self) -> bool:
-        if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:
+        start = self.pen_start if self.mount is None else \
+            self.pen_start + self.mount.offset(self.data.time)  # carried by the arm
+        if np.linalg.norm(self.data.xpos[self.pen_body] - start) > self.lost_distance:
             return False
         d = self.data
         for c in d.contact[: d.ncon]:

@@ -123,7 +123,7 @@ class ShadowHand(MujocoHand):
         if self.config.surface == "paper":
             tip, _ = pen_ends(grasp.qpos, spec)
             add_paper(spec, tip, self.config)
-        return spec.compile(), grasp
+        return self._compile(spec), grasp
 
 
 @hookimpl

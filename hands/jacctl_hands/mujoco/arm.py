@@ -1,0 +1,71 @@
+"""Arm ``sim``: a simulated arm for every MuJoCo hand, moving the hand's mount.
+
+Before the hand opens, the arm asks for the mount joints (:mod:`.mount`: three slides under
+the hand's root, prescribed, stiff against the grip's forces); once open, ``move`` starts a
+raised-cosine move of the mount in simulated time and ``where`` reports the mount's offset
+now. The grip is not helped: friction at the finger pads carries the pen, as a real arm's
+motion does. Between moves the mount is held at rest where the last move left it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jacctl import Arm, ArmInfo, JacctlError, Plugin, hookimpl, param
+
+
+class SimArm(Arm):
+    """Simulated arm (MuJoCo hands): moves the hand's mount between letters and lifts the pen."""
+
+    plugin_name = "sim"
+
+    @dataclass(frozen=True)
+    class Config:
+        speed: float = param(0.01, "largest speed of a move (m/s)", "(0, 0.5]")
+        lift: float = param(0.006, "how far a lift raises the pen between strokes (m); 0 = "
+                            "the arm never lifts", "[0, 0.05]")
+        settle_s: float = param(0.3, "rest after each move before writing resumes; the "
+                                "estimator does not learn meanwhile (s)", "[0, 10]")
+        reach: float = param(0.06, "largest offset from the start in each axis (m)",
+                             "(0, 0.5]")
+
+    def __init__(self, config: Config = Config()):
+        self.config = c = config
+        self.info = ArmInfo(moves=True, lift=c.lift, speed=c.speed, settle_s=c.settle_s,
+                            reach=c.reach)
+        self.hand = None
+
+    def attach(self, hand) -> None:
+        from .hand import MujocoHand
+
+        if not isinstance(hand, MujocoHand):
+            raise JacctlError(f"arm sim moves MuJoCo hands only, not {type(hand).__name__}; "
+                              "use --arm none (or an arm plugin for your hardware)")
+        hand.mount_joints = True
+
+    def open(self, hand) -> None:
+        self.hand = hand
+        if hand.mount is None:
+            raise JacctlError("arm sim: the hand opened without its mount joints")
+
+    def move(self, offset, duration) -> None:
+        o = np.asarray(offset, float)
+        if o.shape != (3,) or not np.all(np.isfinite(o)):
+            raise JacctlError(f"arm sim: offset {o} is not three finite numbers")
+        if np.any(np.abs(o) > self.config.reach + 1e-9):
+            raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
+                              f"of {1e3 * self.config.reach:g} mm (arm.reach)")
+        self.hand.mount.move(self.hand.time, o, max(float(duration), 1e-3))
+
+    def where(self) -> np.ndarray:
+        return self.hand.mount.offset(self.hand.time) if self.hand is not None else np.zeros(3)
+
+    def moving(self) -> bool:
+        return self.hand is not None and self.hand.mount.moving(self.hand.time)
+
+
+@hookimpl
+def jacctl_plugins():
+    return [Plugin("arm", SimArm)]
