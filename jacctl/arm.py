@@ -78,6 +78,20 @@ class ArmStage:
             return np.zeros(3)
         return np.asarray(self.task.arm_offset(ts), float)
 
+    def planned_velocity(self, ts: float, h: float = 1e-3) -> np.ndarray:
+        """The plan's offset velocity at ``ts`` (central difference over ``h`` s): the part of
+        the reference velocity the arm, not the fingers, makes."""
+        if self.task is None or not self.plan:
+            return np.zeros(3)
+        return (self.planned(ts + h) - self.planned(max(ts - h, 0.0))) / (ts + h - max(ts - h,
+                                                                                         0.0))
+
+    def fingers(self, ts: float, x_ref: np.ndarray, xdot_ref: np.ndarray):
+        """The fingers' part of a reference at ``ts``: ``x* - o*(ts)``, ``xdot* - o*'(ts)``."""
+        if self.task is None or not self.plan:
+            return x_ref, xdot_ref
+        return x_ref - self.planned(ts), xdot_ref - self.planned_velocity(ts)
+
     def busy(self, ts: float | None) -> bool:
         """A move is under way or settling at tracking time ``ts`` (None: before tracking)."""
         if self.arm is None or ts is None:

@@ -393,12 +393,12 @@ class Loop:
                     return
                 stage.act(ts, est.J)  # the arm's moves due now
                 x_ref, xdot_ref = self.task.reference(ts)  # at capture: what x is compared to
-                x_ref = x_ref - stage.planned(ts)  # the fingers' part
+                x_ref, xdot_ref = stage.fingers(ts, x_ref, xdot_ref)  # the fingers' part
                 x_now, r_now, v_now = x[axes], x_ref[axes], xdot_ref[axes]
                 if cfg.predict:  # act on now: the tip the commands sent since the capture
                     x_now = x_now + est.J @ history.moved(m.t)  # put it at,
-                    r_now, v_now = self.task.reference(ts + age)  # and x*
-                    r_now, v_now = (r_now - stage.planned(ts + age))[axes], v_now[axes]
+                    r_now, v_now = stage.fingers(ts + age, *self.task.reference(ts + age))
+                    r_now, v_now = r_now[axes], v_now[axes]  # and x*
                 q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
             q_new = self.guard(q_next, q_cmd, dt) if dt > 0 else q_cmd

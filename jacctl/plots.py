@@ -255,7 +255,8 @@ def _ink_figure(tr: dict, summary: dict, ink: np.ndarray, out: Path) -> Path:
 
 
 def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path]:
-    """Write ``path.png``, ``error.png`` (``letters.png``, ``ink.png``) into ``run_dir``.
+    """Write ``path.png``, ``error.png`` (``letters.png``, ``ink.png``, and ``page.png``
+    where the paper reported contact, :mod:`jacctl.page`) into ``run_dir``.
 
     Returns the files written; none when the folder has no ``steps.csv``.
     """
@@ -272,4 +273,11 @@ def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path
     if (run_dir / "ink.csv").is_file():
         ink = np.loadtxt(run_dir / "ink.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 3)
         out.append(_ink_figure(tr, summary, ink, run_dir / "ink.png"))
+    page = load_run(run_dir, ["t", "phase", "contact", "x_x", "x_y", "x_true_x", "x_true_y"])
+    if "contact" in page.steps and np.isfinite(page.steps["contact"]).any():
+        from .page import write_page
+
+        written = write_page(run_dir, page.steps, page.config)
+        if written is not None:
+            out.append(written)
     return out
