@@ -182,7 +182,7 @@ def _synthetic_run(path, letters=True, push=True):
     from jacctl_tasks.letters import LettersTask
 
     path.mkdir()
-    task = LettersTask(LettersTask.Config(text="IL", height=0.004))
+    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="IL", height=0.004))
     joints = ("a", "b", "c")
     log = StepLog(path / "steps.csv", joints, "xyz")
     x0 = np.array([0.01, 0.02, 0.03])

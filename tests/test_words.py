@@ -1,0 +1,149 @@
+"""Words: Hershey text, pen lifts between strokes, the arm placing letters, page.png."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import jacctl
+from jacctl import ArmInfo
+from jacctl.arm import ArmStage
+from jacctl.page import ink_polylines, render
+from jacctl_tasks.letters import LettersTask
+
+ARM = ArmInfo(moves=True, lift=0.006, speed=0.01, settle_s=0.3, reach=0.06)
+X0 = np.array([0.01, -0.02, 0.05])
+REACH = np.array([[0.008, -0.0225, 0.04], [0.012, -0.0175, 0.06]])  # 4 x 5 mm
+
+
+def _task(text, arm=ARM, **kw):
+    task = LettersTask(LettersTask.Config(text=text, **kw))
+    task.use_arm(arm)
+    task.reset(X0, REACH)
+    return task
+
+
+def test_hershey_text_has_lowercase_digits_punctuation_and_multi_stroke_glyphs():
+    task = _task("it 4!", height=0.004)
+    labels = [p.label for p in task.trajectory.pieces if p.draw]
+    assert labels.count("0:i") == 2 and labels.count("1:t") == 2  # the dot, the bar
+    assert labels.count("3:4") == 2 and labels.count("4:!") == 2
+    assert [ch for _, ch in task.letters] == ["i", "t", "4", "!"]
+
+
+def test_every_letter_is_written_at_its_size_inside_the_reach_and_the_sheet():
+    task = _task("ab\ncd", height=0.004)
+    lo_r, hi_r = REACH[0, :2], REACH[1, :2]
+    sheet = np.array(task.config.sheet)
+    for p in task.trajectory.pieces:
+        if not p.draw:
+            continue
+        t = np.linspace(p.t0, p.t1, 200)
+        x, _ = task.trajectory.sample(t)
+        o = np.array([task.arm_offset(ti) for ti in t])
+        fingers = x[:, :2] - o[:, :2]
+        assert np.all(fingers >= lo_r - 1e-6) and np.all(fingers <= hi_r + 1e-6)
+        assert np.all(np.abs(x[:, :2] - X0[:2]) <= sheet / 2 + 1e-9)
+        assert np.allclose(o[:, 2], 0.0)  # pen down: the arm is not lifting
+    assert task.placement["scale"] == 1.0  # the size asked for, not shrunk
+    assert task.placement["letter_mm"][1] == pytest.approx(4.0, abs=0.05)  # cap height
+    # the second line is below the first
+    first = [p for p in task.trajectory.pieces if p.draw and p.label == "0:a"][0]
+    third = [p for p in task.trajectory.pieces if p.draw and p.label == "3:c"][0]
+    assert task.reference(third.t0)[0][1] < task.reference(first.t0)[0][1] - 0.004
+
+
+def test_the_pen_is_lifted_through_every_travel():
+    task = _task("il", height=0.004)
+    tr = task.trajectory
+    for p in tr.pieces:
+        if p.draw or p.t1 - p.t0 < 1.0:
+            continue
+        t = np.linspace(p.t0, p.t1 - 1e-6, 400)
+        o = np.array([task.arm_offset(ti) for ti in t])
+        down = np.array([task.pen_down(ti) for ti in t])
+        assert not down.any()
+        # whenever the fingers' reference moves in the plane, the base is lifted fully
+        x, _ = tr.sample(t)
+        moving = np.r_[False, np.linalg.norm(np.diff(x[:, :2] - o[:, :2], axis=0), axis=1)
+                       > 1e-9]
+        assert np.all(o[moving, 2] >= 0.99 * ARM.lift)
+    plan = task.arm_plan()
+    assert plan and all(d > 0 for _, d, _ in plan)
+    assert [t0 for t0, _, _ in plan] == sorted(t0 for t0, _, _ in plan)
+
+
+def test_a_text_that_does_not_fit_the_sheet_is_refused_in_one_line():
+    with pytest.raises(jacctl.JacctlError) as ei:
+        _task("a long line of words", height=0.008, sheet=(0.05, 0.05))
+    assert "\n" not in str(ei.value) and "sheet" in str(ei.value)
+    with pytest.raises(jacctl.JacctlError) as ei:  # a letter beyond the fingers' reach
+        _task("ab", height=0.02, fit="refuse")
+    assert "\n" not in str(ei.value) and "reach" in str(ei.value)
+
+
+def test_ink_breaks_where_the_paper_reported_no_contact():
+    t = np.arange(10) * 0.02
+    xy = np.column_stack([np.linspace(0, 0.002, 10), np.zeros(10)])
+    contact = np.array([1, 1, 1, 0, 0, 0, 1, 1, 1, 1])
+    lines = ink_polylines(t, xy, contact)
+    assert [len(p) for p in lines] == [3, 4]
+    img = render(lines, (0.001, 0.0), sheet=(0.004, 0.002), px_per_mm=20, line_mm=0.3)
+    assert img.shape == (40, 80)
+    row = img[20]  # ink to x = 0.44 mm (px 29) and from 1.33 mm (px 47), 6 px wide
+    assert (row[35:41] == 255).all() and (row[22:28] < 128).all() and (row[50:58] < 128).all()
+
+
+class _FakeArm(jacctl.Arm):
+    info = ARM
+
+    def __init__(self):
+        self.o, self.calls = np.zeros(3), []
+
+    def move(self, offset, duration):
+        self.calls.append((offset.copy(), duration))
+        self.o = np.asarray(offset, float)
+
+    def where(self):
+        return self.o
+
+
+def test_the_stage_starts_the_planned_moves_and_is_busy_through_them():
+    task = _task("il", height=0.004)
+    arm = _FakeArm()
+    stage = ArmStage(arm, window_s=1.0)
+    stage.start(task)
+    J = np.ones((2, 3))
+    for ts in np.arange(0.0, task.duration, 0.02):
+        stage.act(ts, J)
+        if task.pen_down(ts) and not any(t0 <= ts <= t0 + d + ARM.settle_s
+                                         for t0, d, _ in task.arm_plan()):
+            assert not stage.busy(ts)
+    assert len(arm.calls) == len(task.arm_plan())
+    assert stage.busy(task.arm_plan()[0][0] + 0.01)
+    s = stage.summary()["arm"]
+    assert s["transitions"] and all(m["dJ_move"] == 0.0 for m in s["transitions"]
+                                    if "dJ_move" in m)
+
+
+@pytest.mark.slow
+def test_shadow_writes_il_on_paper_the_travel_leaves_no_ink_and_j_survives_the_move(tmp_path):
+    res = jacctl.run(hand="shadow", task="letters", seed=1, out=tmp_path / "r",
+                     set={"task": {"text": "il", "height": 0.004},
+                          "hand": {"surface": "paper", "axes": "xy"}})
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    letters = s["letters"]
+    assert all(l["mean_xy_mm"] <= 0.3 for l in letters)
+    # the first stroke after the move (l) is as good as the one before it (i), within noise
+    assert letters[1]["mean_xy_mm"] <= 2 * letters[0]["mean_xy_mm"] + 0.05
+    run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)
+    st = run.steps
+    lifted = st["arm_z"] > 0.004
+    assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
+    assert (tmp_path / "r" / "page.png").is_file()
+    if shutil.which("tesseract"):  # legibility where OCR is installed
+        out = subprocess.run(["tesseract", str(tmp_path / "r" / "page.png"), "-", "--psm", "7"],
+                             capture_output=True, text=True).stdout
+        assert "il" in out.replace(" ", "").lower()
