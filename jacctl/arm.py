@@ -16,13 +16,16 @@ the loop calls:
 
   so J (fingers -> tip) is the same before and after a move (a rigid translation of the
   base does not change it); the controller and the estimator work on ``x_h``.
-* **Busy.** While a move runs and for ``settle_s`` after it (:meth:`busy`) the estimator
-  does not learn (the tip's motion then is the arm's, not the fingers'), the outlier gate
-  is off and the divergence timer does not count: an arm move is never "divergence".
+* **Busy.** While a move runs (:meth:`busy`) the estimator does not learn (the tip's
+  motion then is the arm's, not the fingers'), the outlier gate is off and the divergence
+  timer does not count: an arm move is never "divergence". The rest of ``settle_s`` after a
+  move, pen down, is not busy: there the estimator learns what the paper's contact does
+  to J (with the settle frozen too, fingers-only Shadow in xyz lost the pen on the first
+  stroke after touching down, seed 0; learning through it, it completed).
 * **What a move changes in J.** J is held through the move, so what it changes shows up
   as what the estimator relearns after it. Per move, over ``window_s`` of writing::
 
-      dJ_after  = ||J(t_w + w) - J(t_w)||_F / ||J(t_w)||_F   # t_w: the move + settle over
+      dJ_after  = ||J(t_w + w) - J(t_w)||_F / ||J(t_w)||_F   # t_w: the move over
       dJ_before = ||J(t_0) - J(t_0 - w)||_F / ||J(t_0)||_F   # the same span before the move
 
   ``dJ_before`` is the estimator's own drift while writing, the scale ``dJ_after`` is read
@@ -98,8 +101,7 @@ class ArmStage:
             return False
         if self.arm.moving():
             return True
-        s = self.info.settle_s
-        return any(t0 - 1e-9 <= ts <= t0 + d + s for t0, d, _ in self.plan)
+        return any(t0 - 1e-9 <= ts <= t0 + d for t0, d, _ in self.plan)
 
     def act(self, ts: float, J: np.ndarray) -> None:
         """Start the moves due at tracking time ``ts``; keep J for the per-move record."""
@@ -111,15 +113,15 @@ class ArmStage:
             self.arm.move(np.asarray(target, float), d)
             self._next += 1
             # the record of a move: letter-to-letter moves (in-plane), not the lifts
-            if self.moves and t0 <= self.moves[-1]["_t_w"]:
-                self.moves[-1]["_t_w"] = t0 + d + self.info.settle_s  # one transition
+            if self.moves and t0 <= self.moves[-1]["_t_w"] + 1e-9:
+                self.moves[-1]["_t_w"] = t0 + d  # one transition
                 self.moves[-1]["offset_mm"] = [round(1e3 * float(v), 3) for v in target]
                 continue
             old_t, old_J = self._hist[0]
             rec = {"t_start_s": round(t0, 3), "offset_mm": [round(1e3 * float(v), 3)
                                                             for v in target],
                    "dJ_before": _rel(J, old_J) if ts - old_t >= 0.5 * self.window else None,
-                   "dJ_after": None, "_J0": J.copy(), "_t_w": t0 + d + self.info.settle_s}
+                   "dJ_after": None, "_J0": J.copy(), "_t_w": t0 + d}
             self.moves.append(rec)
             self._open.append(rec)
         for rec in list(self._open):

@@ -373,8 +373,9 @@ class ArmInfo:
         anywhere on the sheet, each written inside the fingers' reach).
     lift: how far the arm lifts the pen between strokes (m); 0 = it cannot lift.
     speed: the largest speed of a move (m/s).
-    settle_s: rest after each move before the pen writes again (s): the estimator does not
-        learn while the arm moves or settles (the tip's motion then is not the fingers').
+    settle_s: rest after each move, pen down, before it writes again (s); the estimator
+        does not learn while the arm moves (the tip's motion then is not the fingers') and
+        learns again through the settle (the paper's contact).
     reach: largest offset from the start the arm may take in each axis (m).
     """
 

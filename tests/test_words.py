@@ -140,7 +140,7 @@ def test_shadow_writes_il_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     assert letters[1]["mean_xy_mm"] <= 2 * letters[0]["mean_xy_mm"] + 0.05
     run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)
     st = run.steps
-    lifted = st["arm_z"] > 0.004
+    lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the travel between strokes
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
     assert (tmp_path / "r" / "page.png").is_file()
     if shutil.which("tesseract"):  # legibility where OCR is installed

@@ -14,13 +14,15 @@ strokes, from ``(r_a, o_a)`` to ``(r_b, o_b)``, the pen is up for four phases, e
 raised cosine ``c(s) = (1 - cos(pi s)) / 2`` (at rest at both ends):
 
 1. lift (``T_l``): ``o`` rises by the lift ``h`` (``z``);
-2. travel (``T_m``): ``o`` goes to ``o_b + h z``, ``r`` goes to ``r_b``;
-3. lower (``T_l``): ``o`` comes down to ``o_b``;
-4. settle (``settle_s``): still, before the pen writes again.
+2. the arm's move (``T_a``): ``o`` goes to ``o_b + h z``, the fingers still;
+3. the fingers' travel (``T_f``): ``r`` goes to ``r_b``, the arm still (the estimator
+   learns here: it is the fingers' motion);
+4. lower (``T_l``): ``o`` comes down to ``o_b``;
+5. settle (``settle_s``): pen down and still, before the pen writes again.
 
-``T_l = max(T_min, pi h / (2 v_arm))``, ``T_m = max(T_min, pi |o_b - o_a| / (2 v_arm),
-pi |r_b - r_a| / (2 v))``: no phase moves faster than the arm's speed ``v_arm`` or the
-writing speed ``v``. Without an arm that lifts, in xyz mode the fingers lift the pen
+``T_l = max(T_min, pi h / (2 v_arm))``, ``T_a = max(T_min, pi |o_b - o_a| / (2 v_arm))``,
+``T_f = max(T_min, pi |r_b - r_a| / (2 v))`` (0 where nothing moves): no phase moves
+faster than the arm's speed ``v_arm`` or the writing speed ``v``. Without an arm that lifts, in xyz mode the fingers lift the pen
 (``h`` goes into ``r``, ``o`` stays 0). The run starts with such a transition from the
 tip (pen up to the first stroke) and ends with a lift.
 
@@ -55,8 +57,13 @@ class _Up:
     h_arm: float
     h_hand: float
     T_l: float
-    T_m: float
+    T_a: float  # the arm's move in the plane
+    T_f: float  # the fingers' travel, the arm still
     T_s: float
+
+    @property
+    def T_m(self) -> float:
+        return self.T_a + self.T_f
 
     @property
     def duration(self) -> float:
@@ -71,12 +78,14 @@ class _Up:
         c3, d3 = _c((u - self.T_l - self.T_m) / self.T_l)
         lift_a = (c1 - c3)[:, None]
         dlift_a = ((d1 - d3) / self.T_l)[:, None]
-        c2, d2 = _c((u - self.T_l) / self.T_m)
-        c2, d2 = c2[:, None], (d2 / self.T_m)[:, None]
-        r = self.r_a + c2 * (self.r_b - self.r_a) + self.h_hand * lift_a * e
-        dr = d2 * (self.r_b - self.r_a) + self.h_hand * dlift_a * e
-        o = self.o_a + c2 * (self.o_b - self.o_a) + self.h_arm * lift_a * e
-        do = d2 * (self.o_b - self.o_a) + self.h_arm * dlift_a * e
+        ca, da = _c((u - self.T_l) / self.T_a)  # the arm first, then the fingers
+        ca, da = ca[:, None], (da / self.T_a)[:, None]
+        cf, df = _c((u - self.T_l - self.T_a) / self.T_f)
+        cf, df = cf[:, None], (df / self.T_f)[:, None]
+        r = self.r_a + cf * (self.r_b - self.r_a) + self.h_hand * lift_a * e
+        dr = df * (self.r_b - self.r_a) + self.h_hand * dlift_a * e
+        o = self.o_a + ca * (self.o_b - self.o_a) + self.h_arm * lift_a * e
+        do = da * (self.o_b - self.o_a) + self.h_arm * dlift_a * e
         return r, dr, o, do
 
     def moves(self):
@@ -85,8 +94,8 @@ class _Up:
         out = []
         if self.h_arm > 0:
             out.append((self.t0, self.T_l, self.o_a + up))
-        if self.h_arm > 0 or np.linalg.norm(self.o_b - self.o_a) > 0:
-            out.append((self.t0 + self.T_l, self.T_m, self.o_b + up))
+        if np.linalg.norm(self.o_b - self.o_a) > 0:
+            out.append((self.t0 + self.T_l, self.T_a, self.o_b + up))
         if self.h_arm > 0:
             out.append((self.t0 + self.T_l + self.T_m, self.T_l, self.o_b.copy()))
         return out
@@ -128,12 +137,14 @@ class LiftedTrajectory:
         h = self.lift or self.hand_lift
         v_up = self.arm_speed if self.lift > 0 else self.speed
         T_l = max(T_MIN, math.pi * h / (2 * v_up)) if h > 0 else 0.0
-        T_m = max(T_MIN, math.pi * float(np.linalg.norm(o_b - o_a)) / (2 * self.arm_speed),
-                  math.pi * float(np.linalg.norm(r_b - r_a)) / (2 * self.speed))
+        da, df = float(np.linalg.norm(o_b - o_a)), float(np.linalg.norm(r_b - r_a))
+        T_a = max(T_MIN, math.pi * da / (2 * self.arm_speed)) if da > 1e-12 else 0.0
+        T_f = max(T_MIN, math.pi * df / (2 * self.speed)) if df > 1e-12 else 0.0
         if not settle:  # the final lift: up only
-            T_m = 0.0
+            T_a = T_f = 0.0
         sec = _Up(t, r_a.copy(), o_a.copy(), r_b.copy(), o_b.copy(), self.lift,
-                  self.hand_lift, T_l or 1e-9, T_m or 1e-9, self.settle_s if settle else 0.0)
+                  self.hand_lift, T_l or 1e-9, T_a or 1e-9, T_f or 1e-9,
+                  self.settle_s if settle else 0.0)
         if not settle:  # stay up: the lower phase never comes
             sec.T_l, dur = T_l or 1e-9, T_l
         else:
@@ -192,7 +203,7 @@ class LiftedTrajectory:
         out = []
         for _, _, sec, _, _ in self.sections:
             if isinstance(sec, _Up):
-                if sec.T_s == 0 and sec.T_m <= 1e-9:  # the final lift
+                if sec.T_s == 0 and sec.T_m <= 3e-9:  # the final lift
                     if sec.h_arm > 0:
                         out.append((sec.t0, sec.T_l, sec.o_a + [0.0, 0.0, sec.h_arm]))
                     continue

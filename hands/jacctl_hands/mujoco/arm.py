@@ -26,8 +26,8 @@ class SimArm(Arm):
         speed: float = param(0.01, "largest speed of a move (m/s)", "(0, 0.5]")
         lift: float = param(0.006, "how far a lift raises the pen between strokes (m); 0 = "
                             "the arm never lifts", "[0, 0.05]")
-        settle_s: float = param(0.3, "rest after each move before writing resumes; the "
-                                "estimator does not learn meanwhile (s)", "[0, 10]")
+        settle_s: float = param(0.3, "rest after each move, pen down, before writing resumes "
+                                "(s); the estimator learns through it", "[0, 10]")
         reach: float = param(0.06, "largest offset from the start in each axis (m)",
                              "(0, 0.5]")
 
