@@ -66,8 +66,11 @@ def add_mount_joints(spec: mujoco.MjSpec) -> None:
         mujoco.mj_kinematics(raw, d)
         R = d.xmat[b].reshape(3, 3)
         for a, e in zip(AXES, np.eye(3)):
-            body.add_joint(name=f"{PREFIX}{a}{i or ''}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                           axis=R.T @ e, armature=ARMATURE, damping=0.0)
+            j = body.add_joint(name=f"{PREFIX}{a}{i or ''}", type=mujoco.mjtJoint.mjJNT_SLIDE,
+                               axis=R.T @ e, armature=ARMATURE, damping=0.0)
+            j.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # not a model default class's
+            j.range = [-1.0, 1.0]
+            j.frictionloss, j.springref = 0.0, 0.0
     new = spec.compile()
     for name, values, ctrl, t in keys:
         qpos = new.qpos0.copy()
