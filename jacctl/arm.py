@@ -25,7 +25,7 @@ the loop calls:
 * **What a move changes in J.** J is held through the move, so what it changes shows up
   as what the estimator relearns after it. Per move, over ``window_s`` of writing::
 
-      dJ_after  = ||J(t_w + w) - J(t_w)||_F / ||J(t_w)||_F   # t_w: the move over
+      dJ_after  = ||J(t_w + w) - J(t_w)||_F / ||J(t_w)||_F   # t_w: writing again
       dJ_before = ||J(t_0) - J(t_0 - w)||_F / ||J(t_0)||_F   # the same span before the move
 
   ``dJ_before`` is the estimator's own drift while writing, the scale ``dJ_after`` is read
@@ -58,6 +58,7 @@ class ArmStage:
         self._hist: deque[tuple[float, np.ndarray]] = deque()
         self.moves: list[dict] = []
         self._open: list[dict] = []  # moves still waiting for their J after
+        self._down_seen = True  # the pen wrote since the last move began
 
     def tell(self, task: Task) -> None:
         """Before the task is reset: what the arm can do."""
@@ -106,15 +107,17 @@ class ArmStage:
     def act(self, ts: float, J: np.ndarray) -> None:
         """Start the moves due at tracking time ``ts``; keep J for the per-move record."""
         self._hist.append((ts, J.copy()))
+        if self.task is not None and self.task.pen_down(ts):
+            self._down_seen = True
         while len(self._hist) > 2 and ts - self._hist[1][0] >= self.window:
             self._hist.popleft()
         while self._next < len(self.plan) and ts >= self.plan[self._next][0] - 1e-9:
             t0, d, target = self.plan[self._next]
             self.arm.move(np.asarray(target, float), d)
             self._next += 1
-            # the record of a move: letter-to-letter moves (in-plane), not the lifts
-            if self.moves and t0 <= self.moves[-1]["_t_w"] + 1e-9:
-                self.moves[-1]["_t_w"] = t0 + d  # one transition
+            # one record per pen-up transition (lift, move, lower: no writing between)
+            if self.moves and not self._down_seen:
+                self.moves[-1]["_t_w"] = t0 + d
                 self.moves[-1]["offset_mm"] = [round(1e3 * float(v), 3) for v in target]
                 continue
             old_t, old_J = self._hist[0]
@@ -124,8 +127,9 @@ class ArmStage:
                    "dJ_after": None, "_J0": J.copy(), "_t_w": t0 + d}
             self.moves.append(rec)
             self._open.append(rec)
+            self._down_seen = False
         for rec in list(self._open):
-            if "_Jw" not in rec and ts >= rec["_t_w"]:
+            if "_Jw" not in rec and ts >= rec["_t_w"] and self.task.pen_down(ts):
                 rec["_Jw"], rec["_tw_seen"] = J.copy(), ts
             if "_Jw" in rec and ts >= rec["_tw_seen"] + self.window:
                 rec["dJ_after"] = _rel(J, rec["_Jw"])
