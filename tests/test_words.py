@@ -128,15 +128,15 @@ def test_the_stage_starts_the_planned_moves_and_is_busy_through_them():
 
 
 @pytest.mark.slow
-def test_shadow_writes_il_on_paper_the_travel_leaves_no_ink_and_j_survives_the_move(tmp_path):
+def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_move(tmp_path):
     res = jacctl.run(hand="shadow", task="letters", seed=1, out=tmp_path / "r",
-                     set={"task": {"text": "il", "height": 0.004},
+                     set={"task": {"text": "no", "height": 0.004},
                           "hand": {"surface": "paper", "axes": "xy"}})
     s = res.summary
     assert s["status"] == "completed", s["reason"]
     letters = s["letters"]
     assert all(l["mean_xy_mm"] <= 0.3 for l in letters)
-    # the first stroke after the move (l) is as good as the one before it (i), within noise
+    # the first letter after the move (o) is as good as the one before it (n), within noise
     assert letters[1]["mean_xy_mm"] <= 2 * letters[0]["mean_xy_mm"] + 0.05
     run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)
     st = run.steps
@@ -146,4 +146,4 @@ def test_shadow_writes_il_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     if shutil.which("tesseract"):  # legibility where OCR is installed
         out = subprocess.run(["tesseract", str(tmp_path / "r" / "page.png"), "-", "--psm", "7"],
                              capture_output=True, text=True).stdout
-        assert "il" in out.replace(" ", "").lower()
+        assert "no" in out.replace(" ", "").lower()

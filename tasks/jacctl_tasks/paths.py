@@ -478,6 +478,10 @@ class PathConfig:
                      "uniformly, or refuse (error)", choices=("shrink", "refuse"))
     margin: float = param(0.0, "margin kept inside the reach box per side, as a fraction of "
                           "its size (negative: the path may exceed the box)", "[-1, 0.45]")
+    arm_fill: float = param(0.8, "with an arm that moves: the largest fraction of the reach "
+                            "box (each axis) one letter may fill; a letter as tall as the box "
+                            "drove the fingers past the joints the excitation explored",
+                            "(0, 1]")
     sheet: tuple[float, ...] = param((0.1, 0.1), "the sheet (m, width height), centred where "
                                      "the pen first touches it: with an arm that moves, the "
                                      "drawing is laid out on it at its size or refused")
@@ -554,15 +558,16 @@ class PathTask(Task):
         if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
             reach = None
         if reach is not None:
-            room = (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin)
+            room = (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin) * c.arm_fill
             with np.errstate(divide="ignore", invalid="ignore"):
                 need = np.where(unit > 0, room / unit, np.inf)
             k = float(min(1.0, need.min()))
             if k < 1.0 - 1e-9 and (c.fit == "refuse" or k <= 0):
                 raise JacctlError(
-                    f"{self.what}: a letter ({_dims(unit)}) does not fit the fingers' reach "
-                    f"measured during the excitation ({_dims(reach[1] - reach[0])}); make it "
-                    "smaller or set task.fit=shrink")
+                    f"{self.what}: a letter ({_dims(unit)}) does not fit {c.arm_fill:g} of "
+                    f"the fingers' reach measured during the excitation "
+                    f"({_dims(reach[1] - reach[0])}, task.arm_fill); make it smaller or set "
+                    "task.fit=shrink")
             centre = (reach[0, :2] + reach[1, :2]) / 2
         else:
             centre = x0[:2]
