@@ -34,8 +34,8 @@ from .api import plan, run  # noqa: E402
 
 __all__ = [
     # interfaces and the loop
-    "Arm", "ArmInfo", "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement", "Phase", "RunConfig",
-    "Sensor", "SimulatedHand", "Step", "Task", "Timing",
+    "Arm", "ArmInfo", "Controller", "Estimator", "Hand", "HandInfo", "Loop", "Measurement",
+    "Phase", "RunConfig", "Sensor", "SimulatedHand", "Step", "Task", "Timing",
     # safety limits
     "GripBox", "Limit", "RangeLimit", "RateLimit", "UnsafeCommand",
     # plugins and configuration

@@ -337,8 +337,9 @@ class Loop:
             misses = 0
             x = np.asarray(m.x, float) - base
             outlier = False
-            busy = stage.busy(m.t - t_start if tracking else None)  # an arm move, settling
-            if tracking and pair_ok and not busy:  # where the last frame and the commands since put the tip
+            busy = stage.busy(m.t - t_start if tracking else None)  # the arm is moving
+            # where the last frame and the commands since put the tip
+            if tracking and pair_ok and not busy:
                 asked = est.J @ history.moved(prev_t, m.t)
                 if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction

@@ -20,6 +20,8 @@ from jacctl.cli import main
 from jacctl.loop import Step
 from jacctl.runlog import StepLog
 
+CAPS = {"font": "capitals", "corner": 15.0}  # the 26 Bezier capitals, as before Hershey
+
 
 def rec(cond, seed, mean, p95=None, status="completed", rmse=None, error=None):
     r = {"condition": cond, "seed": seed}
@@ -182,7 +184,7 @@ def _synthetic_run(path, letters=True, push=True):
     from jacctl_tasks.letters import LettersTask
 
     path.mkdir()
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="IL", height=0.004))
+    task = LettersTask(LettersTask.Config(**CAPS, text="IL", height=0.004))
     joints = ("a", "b", "c")
     log = StepLog(path / "steps.csv", joints, "xyz")
     x0 = np.array([0.01, 0.02, 0.03])

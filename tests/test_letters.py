@@ -8,6 +8,8 @@ from jacctl_tasks.letters import ALPHABET, GLYPHS, LettersTask, glyph_cubics, gl
 
 import jacctl
 
+CAPS = {"font": "capitals", "corner": 15.0}  # the 26 Bezier capitals, as before Hershey
+
 X0 = np.array([0.0, 0.0, 0.02])
 
 
@@ -35,7 +37,7 @@ def test_glyph_is_one_stroke_inside_its_box(letter):
 
 
 def test_text_is_written_letter_by_letter_at_the_speed():
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="hi ab", height=0.005, speed=0.0008))
+    task = LettersTask(LettersTask.Config(**CAPS, text="hi ab", height=0.005, speed=0.0008))
     task.reset(X0)
     drawn = [p for p in task.trajectory.pieces if p.draw]
     assert [p.label for p in drawn] == ["0:H", "1:I", "3:A", "4:B"]
@@ -49,22 +51,22 @@ def test_text_is_written_letter_by_letter_at_the_speed():
 
 
 def test_default_is_the_alphabet_at_about_a_millimetre_per_second():
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0))
+    task = LettersTask(LettersTask.Config(**CAPS))
     assert task.config.text == ALPHABET and task.config.speed == pytest.approx(0.001)
     assert len([p for p in task.trajectory.pieces if p.draw]) == 26
 
 
 def test_unknown_characters_fail_with_one_line():
     with pytest.raises(jacctl.JacctlError) as ei:
-        LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ab3!"))
+        LettersTask(LettersTask.Config(**CAPS, text="ab3!"))
     assert "\n" not in str(ei.value) and "'!3'" in str(ei.value)
     with pytest.raises(jacctl.JacctlError):
-        LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="   "))
+        LettersTask(LettersTask.Config(**CAPS, text="   "))
 
 
 def test_auto_layout_writes_in_place_when_the_line_does_not_fit():
     reach = np.array([[-0.005, -0.005, 0.0], [0.005, 0.005, 0.04]])
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ABC", height=0.005))
+    task = LettersTask(LettersTask.Config(**CAPS, text="ABC", height=0.005))
     task.reset(X0, reach)
     assert not task._drawing.together
     for p in [p for p in task.trajectory.pieces if p.draw]:
@@ -75,7 +77,7 @@ def test_auto_layout_writes_in_place_when_the_line_does_not_fit():
     task.reset(X0, wide)
     assert task._drawing.together  # the line fits: written side by side
     with pytest.raises(jacctl.JacctlError, match="each letter"):
-        LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ABC", height=0.02, fit="refuse")).reset(
+        LettersTask(LettersTask.Config(**CAPS, text="ABC", height=0.02, fit="refuse")).reset(
             X0, reach)
 
 
@@ -94,7 +96,7 @@ def _synthetic(task, offsets, travel_err=0.01, stop_at=None):
 
 
 def test_per_letter_summary_counts_each_letter_only():
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="AB", height=0.005))
+    task = LettersTask(LettersTask.Config(**CAPS, text="AB", height=0.005))
     task.reset(X0)
     t, x_ref, x = _synthetic(task, {0: 0.0002, 1: 0.0015})
     out = task.summary(t, x_ref, x)["letters"]
@@ -108,7 +110,7 @@ def test_per_letter_summary_counts_each_letter_only():
 
 
 def test_per_letter_summary_of_a_run_that_stopped_early():
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ABC", height=0.005))
+    task = LettersTask(LettersTask.Config(**CAPS, text="ABC", height=0.005))
     task.reset(X0)
     b = next(p for p in task.trajectory.pieces if p.label == "1:B")
     t, x_ref, x = _synthetic(task, {0: 0.0, 1: 0.0, 2: 0.0}, stop_at=(b.t0 + b.t1) / 2)
@@ -135,7 +137,7 @@ def test_repeat_writes_the_text_several_times_in_one_run():
     from jacctl_tasks.letters import LettersTask
 
     reach = np.array([[-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]])
-    once, thrice = (LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ab", repeat=k)) for k in (1, 3))
+    once, thrice = (LettersTask(LettersTask.Config(**CAPS, text="ab", repeat=k)) for k in (1, 3))
     for t in (once, thrice):
         t.reset(np.zeros(3), reach)
     assert [ch for _, ch in thrice.letters] == ["A", "B"] * 3
@@ -146,6 +148,6 @@ def test_letters_and_tracking_time_are_bounded():
     from jacctl_tasks.letters import MAX_LETTERS
 
     with pytest.raises(jacctl.JacctlError, match=f"at most {MAX_LETTERS} are allowed"):
-        LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="AB", repeat=MAX_LETTERS // 2 + 1))
+        LettersTask(LettersTask.Config(**CAPS, text="AB", repeat=MAX_LETTERS // 2 + 1))
     with pytest.raises(jacctl.JacctlError, match="at most 28800 s of tracking"):
-        LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="I" * 50, height=0.1, speed=1e-5))
+        LettersTask(LettersTask.Config(**CAPS, text="I" * 50, height=0.1, speed=1e-5))

@@ -9,6 +9,8 @@ from jacctl.loop import Step
 from jacctl.plots import read_steps, write_figures
 from jacctl.runlog import StepLog
 
+CAPS = {"font": "capitals", "corner": 15.0}  # the 26 Bezier capitals, as before Hershey
+
 JOINTS = ("j0", "j1")
 
 
@@ -49,7 +51,7 @@ def _png(p):
 
 
 def test_figures_of_a_letters_run(tmp_path):
-    run = _run(tmp_path / "r", LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="AB", height=0.004)))
+    run = _run(tmp_path / "r", LettersTask(LettersTask.Config(**CAPS, text="AB", height=0.004)))
     files = write_figures(run)
     assert sorted(f.name for f in files) == ["error.png", "letters.png", "path.png"]
     for f in files:
@@ -57,7 +59,7 @@ def test_figures_of_a_letters_run(tmp_path):
 
 
 def test_figures_of_a_run_stopped_inside_a_letter(tmp_path):
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="ABC", height=0.004))
+    task = LettersTask(LettersTask.Config(**CAPS, text="ABC", height=0.004))
     task.reset(np.zeros(3))
     b = next(p for p in task.trajectory.pieces if p.label == "1:B")
     run = _run(tmp_path / "r", task, track_s=(b.t0 + b.t1) / 2, truth=False)
@@ -72,7 +74,7 @@ def test_figures_of_a_run_stopped_inside_a_letter(tmp_path):
 
 
 def test_figures_of_a_run_that_never_tracked(tmp_path):
-    task = LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="A"))
+    task = LettersTask(LettersTask.Config(**CAPS, text="A"))
     run = _run(tmp_path / "r", task, track_s=0.0, summary=False)
     files = write_figures(run)
     assert sorted(f.name for f in files) == ["error.png", "path.png"]
@@ -85,7 +87,7 @@ def test_no_steps_no_figures(tmp_path):
 
 
 def test_read_steps_skips_a_torn_line(tmp_path):
-    run = _run(tmp_path / "r", LettersTask(LettersTask.Config(font="capitals", corner=15.0, text="I")), summary=False)
+    run = _run(tmp_path / "r", LettersTask(LettersTask.Config(**CAPS, text="I")), summary=False)
     n = len(read_steps(run / "steps.csv")["t"])
     with open(run / "steps.csv", "a") as f:
         f.write("1,2,3")

@@ -135,7 +135,7 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     s = res.summary
     assert s["status"] == "completed", s["reason"]
     letters = s["letters"]
-    assert all(l["mean_xy_mm"] <= 0.3 for l in letters)
+    assert all(e["mean_xy_mm"] <= 0.3 for e in letters)
     # the first letter after the move (o) is as good as the one before it (n), within noise
     assert letters[1]["mean_xy_mm"] <= 2 * letters[0]["mean_xy_mm"] + 0.05
     run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)

@@ -22,9 +22,9 @@ raised cosine ``c(s) = (1 - cos(pi s)) / 2`` (at rest at both ends):
 
 ``T_l = max(T_min, pi h / (2 v_arm))``, ``T_a = max(T_min, pi |o_b - o_a| / (2 v_arm))``,
 ``T_f = max(T_min, pi |r_b - r_a| / (2 v))`` (0 where nothing moves): no phase moves
-faster than the arm's speed ``v_arm`` or the writing speed ``v``. Without an arm that lifts, in xyz mode the fingers lift the pen
-(``h`` goes into ``r``, ``o`` stays 0). The run starts with such a transition from the
-tip (pen up to the first stroke) and ends with a lift.
+faster than the arm's speed ``v_arm`` or the writing speed ``v``. (``hand_lift``: the
+fingers would lift the pen, ``h`` in ``r`` and ``o`` 0; not used yet, 0.) The run starts
+with such a transition from the tip (pen up to the first stroke) and ends with a lift.
 
 :meth:`arm_plan` lists the arm's moves (lift, travel, lower of every transition) as
 ``(t0, duration, target offset)``; :meth:`pen_down` says whether ``t`` lies in a stroke.
