@@ -61,7 +61,9 @@ class ArmStage:
         self._down_seen = True  # the pen wrote since the last move began
 
     def tell(self, task: Task) -> None:
-        """Before the task is reset: what the arm can do."""
+        """Before the task is reset: what the arm can do (as it says once open)."""
+        if self.arm is not None:
+            self.info = self.arm.info
         if hasattr(task, "use_arm"):
             task.use_arm(self.info)
 

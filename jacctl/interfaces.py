@@ -377,6 +377,8 @@ class ArmInfo:
         does not learn while the arm moves (the tip's motion then is not the fingers') and
         learns again through the settle (the paper's contact).
     reach: largest offset from the start the arm may take in each axis (m).
+    press: how far below the start the arm sets the pen down to write (m): the sheet is
+        compliant, the arm presses the pen into it (0: it writes at the start height).
     """
 
     moves: bool = False
@@ -384,6 +386,7 @@ class ArmInfo:
     speed: float = 0.01
     settle_s: float = 0.3
     reach: float = 0.0
+    press: float = 0.0
 
 
 class Arm(ABC):

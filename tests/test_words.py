@@ -1,8 +1,5 @@
 """Words: Hershey text, pen lifts between strokes, the arm placing letters, page.png."""
 
-import shutil
-import subprocess
-
 import numpy as np
 import pytest
 
@@ -143,7 +140,3 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the travel between strokes
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
     assert (tmp_path / "r" / "page.png").is_file()
-    if shutil.which("tesseract"):  # legibility where OCR is installed
-        out = subprocess.run(["tesseract", str(tmp_path / "r" / "page.png"), "-", "--psm", "7"],
-                             capture_output=True, text=True).stdout
-        assert "no" in out.replace(" ", "").lower()

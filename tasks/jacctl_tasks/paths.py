@@ -538,7 +538,8 @@ class PathTask(Task):
         else:
             units, self.placement = self._arm_units(groups, x0, reach)
         return LiftedTrajectory(units, x0, c.speed, c.ramp, c.corner, arm_speed=a.speed,
-                                lift=a.lift, hand_lift=0.0, settle_s=a.settle_s)
+                                lift=a.lift, hand_lift=0.0, settle_s=a.settle_s,
+                                press=getattr(a, "press", 0.0))
 
     def _arm_units(self, groups, x0, reach):
         """Each group at its place on the sheet (the drawing at its size, centred at the tip

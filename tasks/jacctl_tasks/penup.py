@@ -8,7 +8,8 @@ offset ``o``::
 
     x*(t) = r(t) + o(t)
 
-During a stroke ``o`` is constant and ``r`` follows the stroke at constant speed (a
+During a stroke ``o`` is constant (``z = -press``: the arm presses the pen into the
+compliant sheet by ``press``) and ``r`` follows the stroke at constant speed (a
 :class:`~.paths.Trajectory` of that stroke alone, ramps and corners as there). Between two
 strokes, from ``(r_a, o_a)`` to ``(r_b, o_b)``, the pen is up for four phases, each a
 raised cosine ``c(s) = (1 - cos(pi s)) / 2`` (at rest at both ends):
@@ -111,7 +112,8 @@ class LiftedTrajectory:
     """
 
     def __init__(self, units, x0, speed: float, ramp: float, corner: float, *,
-                 arm_speed: float, lift: float, hand_lift: float, settle_s: float):
+                 arm_speed: float, lift: float, hand_lift: float, settle_s: float,
+                 press: float = 0.0):
         x0 = np.asarray(x0, float)
         self.z, self.speed = float(x0[2]), float(speed)
         self.sections: list[tuple[float, float, object, np.ndarray | None, str | None]] = []
@@ -120,7 +122,7 @@ class LiftedTrajectory:
         self.lift, self.hand_lift = float(lift), float(hand_lift if lift <= 0 else 0.0)
         self.arm_speed, self.settle_s = float(arm_speed), float(settle_s)
         for off, strokes in units:
-            o_b = np.array([off[0], off[1], 0.0], float)
+            o_b = np.array([off[0], off[1], -float(press) if lift > 0 else 0.0], float)
             for st in strokes:
                 r_b = np.array([*(st.start() - o_b[:2]), self.z])
                 t = self._up(t, r, o, r_b, o_b)
@@ -187,13 +189,7 @@ class LiftedTrajectory:
     def pen_down(self, t: float) -> bool:
         return bool(self._parts(np.array([t]))[3][0])
 
-    def drawing_mask(self, t) -> np.ndarray:
-        t = np.asarray(t, float)
-        m = np.zeros(t.shape, bool)
-        for pc in self.pieces:
-            if pc.draw:
-                m |= (t >= pc.t0) & (t <= pc.t1)
-        return m
+    drawing_mask = Trajectory.drawing_mask  # the same rule over this timeline's pieces
 
     def arm_plan(self) -> list[tuple[float, float, np.ndarray]]:
         if self.lift <= 0 and not any(

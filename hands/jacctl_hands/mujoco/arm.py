@@ -9,6 +9,7 @@ motion does. Between moves the mount is held at rest where the last move left it
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,8 @@ class SimArm(Arm):
         self.hand = hand
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
+        if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
+            self.info = dataclasses.replace(self.info, press=float(hand.paper_press()))
 
     def move(self, offset, duration) -> None:
         o = np.asarray(offset, float)

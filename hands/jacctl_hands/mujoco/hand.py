@@ -254,7 +254,9 @@ class MujocoHand(SimulatedHand):
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
-            press = self.paper_press()
+            # with an arm the sheet comes up to touch the tip and the arm presses the pen
+            # into it when it sets it down (arm.sim): no press-in under a still pen
+            press = self.paper_press() if self.mount is None else 0.0
             self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
 
     def paper_press(self) -> float:
