@@ -238,6 +238,7 @@ class Loop:
                 f"(latency + jitter), not below the loop's stale limit run.stale_s="
                 f"{self.cfg.stale_s:.3g} s; lower the latency or raise run.stale_s"
             )
+        self.stage.tell(self.task)  # a text too large for the sheet is refused here
         self._checked = period
         return period
 

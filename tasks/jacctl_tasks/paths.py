@@ -509,7 +509,24 @@ class PathTask(Task):
         raise NotImplementedError
 
     def use_arm(self, arm) -> None:
+        """Plan with ``arm``; with one that moves, refuse (before the hand moves) a drawing
+        that does not fit the sheet at its size."""
         self.arm = arm
+        if arm is None or not arm.moves:
+            return
+        try:
+            drawing = self.drawing(together=True)
+        except TypeError:  # a drawing with one placement
+            drawing = self._drawing
+        lo, hi = bbox(drawing.strokes)
+        sheet = np.asarray(self.config.sheet, float)
+        if sheet.shape != (2,) or not np.all(sheet > 0):
+            raise JacctlError(f"task.sheet={self.config.sheet}: expected width and height "
+                              "(m) > 0")
+        if np.any(hi - lo > sheet + 1e-12):
+            raise JacctlError(
+                f"{self.what}: {_dims(hi - lo)} does not fit the sheet ({_dims(sheet)}, "
+                "task.sheet); write less, smaller (task.height), or on a larger sheet")
 
     def lifted(self) -> bool:
         """Whether this run lifts the pen (an arm that lifts or moves)."""
