@@ -51,10 +51,7 @@ class SimArm(Arm):
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
         if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
-            from .mount import SHEET_GAP
-
-            self.info = dataclasses.replace(self.info,
-                                            press=float(hand.paper_press()) + SHEET_GAP)
+            self.info = dataclasses.replace(self.info, press=float(hand.paper_press()))
 
     def move(self, offset, duration) -> None:
         o = np.asarray(offset, float)

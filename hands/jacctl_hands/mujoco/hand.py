@@ -25,7 +25,7 @@ from jacctl import recovery
 
 from ..axes import axes_of, deprecated_task, log
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
-from .mount import SHEET_GAP, Mount, add_mount_joints
+from .mount import Mount, add_mount_joints
 
 
 @dataclass(frozen=True)
@@ -254,9 +254,9 @@ class MujocoHand(SimulatedHand):
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
-            # with an arm the sheet comes up to SHEET_GAP below the tip and the arm presses
-            # the pen into it when it sets it down (arm.sim): no ink under the still pen
-            press = self.paper_press() if self.mount is None else -SHEET_GAP
+            # with an arm the sheet comes up to touch the tip and the arm presses the pen
+            # into it when it sets it down (arm.sim): no press-in under a still pen
+            press = self.paper_press() if self.mount is None else 0.0
             self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
 
     def paper_press(self) -> float:

@@ -26,8 +26,6 @@ import numpy as np
 
 ARMATURE = 1e6  # kg: the slide joints barely answer the contact forces (see the module doc)
 AXES = "xyz"
-SHEET_GAP = 0.001  # m: with an arm the sheet comes up this far below the tip (no blot at
-# the start: a sheet touching the still tip left a 0.4 mm mark where nothing was written)
 PREFIX = "arm_mount_"
 
 
