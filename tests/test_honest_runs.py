@@ -52,7 +52,7 @@ def test_on_step_is_called_once_per_logged_step_with_the_parts(tmp_path):
     res = run(tmp_path, on_step=lambda step, parts: seen.append((step, sorted(parts))))
     assert len(seen) == res.summary["steps"] == res.outcome.steps
     assert isinstance(seen[0][0], jacctl.Step)
-    assert seen[0][1] == ["controller", "estimator", "hand", "sensor", "task"]
+    assert seen[0][1] == ["arm", "controller", "estimator", "hand", "sensor", "task"]
     # each Step owns its arrays: the first one still holds the first tip
     x0 = jacctl.load_run(res.path).steps["x_true_x"][0]
     assert seen[0][0].x_true[0] == pytest.approx(x0, abs=1e-12)
