@@ -379,6 +379,12 @@ class Task(ABC):
         in order; the loop starts each at ``t0``. Default: none."""
         return []
 
+    def needs_arm(self) -> bool:
+        """Whether the run's arm has anything to do (lifts between strokes, moves between
+        letters), asked before the hand opens; when not, the loop leaves the arm out and
+        the hand stands as it would without one. Default: a task that plans moves does."""
+        return type(self).arm_plan is not Task.arm_plan
+
     def arm_offset(self, t: float) -> np.ndarray:
         """The base offset the plan has at ``t`` (3,); :meth:`reference` includes it."""
         return np.zeros(3)

@@ -253,6 +253,10 @@ class Loop:
         cfg, hand, out = self.cfg, self.hand, self.outcome
         period = self._checked if self._checked is not None else self.check()
         seeds = np.random.SeedSequence(cfg.seed).spawn(2)
+        if self.arm is not None and not self.task.needs_arm():
+            # nothing for the arm to do (one stroke: no moves, no lifts): the hand stands
+            # as it would without one, so a circle runs on the scene it always had
+            self.arm, self.stage = None, ArmStage(None)
         if self.arm is not None:
             self.arm.attach(hand)
         info = self.info = hand.open(np.random.default_rng(seeds[0]))

@@ -528,6 +528,10 @@ class PathTask(Task):
                 f"{self.what}: {_dims(hi - lo)} does not fit the sheet ({_dims(sheet)}, "
                 "task.sheet); write less, smaller (task.height), or on a larger sheet")
 
+    def needs_arm(self) -> bool:
+        """More than one stroke: lifts between them (and moves between letters)."""
+        return len(self._drawing.strokes) > 1
+
     def lifted(self) -> bool:
         """Whether this run lifts the pen (an arm that lifts or moves)."""
         return self.arm is not None and (self.arm.lift > 0 or self.arm.moves)
