@@ -105,6 +105,11 @@ class Timing:
         0 when not measured yet.
     span: median time an estimation pair spans (s, ``run.pair_s`` rounded to captures);
         0 when not measured yet (then the period).
+    plant: the joints' own delay in answering a command, dead time + first-order lag (s),
+        measured during the excitation (:class:`jacctl.timing.PlantMeter`); 0 when the
+        joints are where they were told to be, or not measured (``run.plant = false``).
+    scale: J's scale from the excitation, rms tip motion per rad of joint motion and axis
+        (m/rad, :class:`jacctl.timing.PlantMeter`); 0 when not measured yet.
     """
 
     period: float
@@ -112,11 +117,14 @@ class Timing:
     age_p95: float
     noise: float = 0.0
     span: float = 0.0
+    plant: float = 0.0
+    scale: float = 0.0
 
     @property
     def delay(self) -> float:
-        """Time from a command to the first measurement that can show its effect (s)."""
-        return self.period + self.age
+        """Time from a command to the first measurement that shows most of its effect (s):
+        capture interval + age + the joints' response time."""
+        return self.period + self.age + self.plant
 
 
 class Hand(ABC):

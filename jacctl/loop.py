@@ -65,7 +65,7 @@ from .errors import JacctlError
 from .excitation import CatmullRomSweep
 from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, SimulatedHand, Task
 from .limits import UnsafeCommand, apply_limits, default_limits
-from .timing import CommandHistory, OutlierGate, TimingMeter
+from .timing import CommandHistory, OutlierGate, PlantMeter, TimingMeter
 
 
 
@@ -115,6 +115,11 @@ class RunConfig:
                                 "[0, inf)")
     predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
                                 "and the commands sent since its capture")
+    plant: bool = param(True, "measure the joints' response to the commands during the "
+                              "excitation and use it: pairs, prediction and the outlier gate "
+                              "on the motion the joints made, the loop delay the gains derive "
+                              "from includes their lag; false = joints taken to be where they "
+                              "were told (ablation; still measured and reported)")
     freeze_after: float = param(
         -1.0, "stop updating J this long into tracking (s); -1 = never (the paper's ablation)",
         "[-1, inf)",
@@ -283,7 +288,7 @@ class Loop:
         clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
-        meter = self.meter = TimingMeter(sensor.period)  # meter.pair_s set with the excitation
+        meter = self.meter = TimingMeter(sensor.period, plant=PlantMeter(cfg.plant))
         gate = self.gate = OutlierGate(cfg.outlier_gate)
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_e = prev_x = None
@@ -340,7 +345,7 @@ class Loop:
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
             pair_ok = pair_ok and bool(chain)  # chain holds only finite x_e: prev_e among them
-            if pair_ok and tau > t_excite and not frozen:
+            if pair_ok and tau > t_excite and not frozen and meter.plant.ready:
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)
                     span = m.t - t_a
@@ -356,6 +361,7 @@ class Loop:
                 if last_phase != Phase.EXCITE:
                     hand.on_phase(PHASES[Phase.EXCITE])
                 phase, q_next = Phase.EXCITE, sweep(tau - t_excite)
+                meter.plant.observe(clock(), q, x_e[axes], history)  # how the joints answer
                 lo = x.copy() if lo is None else np.minimum(lo, x)
                 hi = x.copy() if hi is None else np.maximum(hi, x)
             else:
@@ -374,7 +380,8 @@ class Loop:
                 x_now, r_now, v_now = x[axes], x_ref[axes], xdot_ref[axes]
                 if cfg.predict:  # act on now: the tip the commands sent since the capture
                     x_now = x_now + est.J @ history.moved(m.t)  # put it at,
-                    r_now, v_now = (a[axes] for a in self.task.reference(ts + age))  # and x*
+                    r_now, v_now = (a[axes] for a in  # and x* when the joints get there
+                                    self.task.reference(ts + age + history.plant.delay))
                 q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
             q_new = self.guard(q_next, q_cmd, dt) if dt > 0 else q_cmd

@@ -2,7 +2,9 @@
 
 ``LinearHand``: a simulated hand whose pen tip is A q (q follows the command at once);
 like MuJoCo's ``site_xpos`` its ``true_tip()`` returns one live buffer that the next
-step overwrites. ``TruthlessSensor`` reads that tip and, like a camera, sets no truth.
+step overwrites. ``LaggedHand``: the same plant with soft joints, each a first-order lag
+behind a dead time with backlash. ``TruthlessSensor`` reads that tip and, like a camera,
+sets no truth.
 """
 
 from __future__ import annotations
@@ -64,6 +66,60 @@ class LinearHand(SimulatedHand):
 
     def true_tip(self):
         return self._tip
+
+
+class LaggedHand(LinearHand):
+    """The linear plant with soft joints: each joint's drive y follows the command u after a
+    dead time ``dead`` as a first-order lag ``lag`` (``lag y' = u(t - dead) - y``, exact for
+    the staircase of commands), and the joint q follows y through ``backlash`` (a dead band:
+    q moves only once y is ``backlash / 2`` away from it, checked every 2 ms). Tip = J q;
+    ``read()`` returns q (the joints, not the commands). Controlled in xy, through six
+    random grip poses of up to ``poses`` rad."""
+
+    H = 0.002  # integration step of the backlash (s)
+
+    def __init__(self, J=A, lag=0.0, dead=0.0, backlash=0.0, poses=0.05):
+        super().__init__()
+        self.A, self.lag, self.dead, self.backlash = np.asarray(J, float), lag, dead, backlash
+        self.amplitude = poses
+        self.y, self.joints = np.zeros(N), np.zeros(N)
+        self.sent: list[tuple[float, np.ndarray]] = [(-np.inf, np.zeros(N))]
+
+    def open(self, rng):
+        super().open(rng)
+        self.info = HandInfo(
+            joints=self.info.joints, lower=-np.ones(N), upper=np.ones(N),
+            max_rate=np.full(N, 2.0), q_grip=np.zeros(N),
+            grip_poses=rng.uniform(-self.amplitude, self.amplitude, (6, N)), task_axes="xy")
+        return self.info
+
+    def command(self, q):
+        self.commands.append(np.array(q, float))
+        self.sent.append((self._t, np.array(q, float)))
+
+    def _acting(self, t):
+        """The command acting on the drive at t (sent strictly before t - dead)."""
+        return next(q for ts, q in reversed(self.sent) if ts + self.dead < t)
+
+    def advance(self, t):
+        while self._t < t:
+            t1 = min(self._t + self.H, t)
+            edges = sorted({self._t, t1, *(ts + self.dead for ts, _ in self.sent
+                                           if self._t < ts + self.dead < t1)})
+            for a, b in zip(edges[:-1], edges[1:]):
+                u = self._acting(b)
+                self.y += (1.0 - np.exp(-(b - a) / self.lag) if self.lag > 0 else 1.0) * (
+                    u - self.y)
+            half = self.backlash / 2
+            self.joints = np.clip(self.joints, self.y - half, self.y + half)
+            self._t = t1
+        while len(self.sent) > 2 and self.sent[1][0] + self.dead < self._t - 1.0:
+            self.sent.pop(0)  # superseded long ago
+        self.q = self.joints.copy()
+        self._tip[:] = self.A @ self.q
+
+    def read(self):
+        return self.q.copy(), np.full(N, 1.0)
 
 
 class TruthlessSensor(Sensor):
