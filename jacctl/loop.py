@@ -12,11 +12,14 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
     estimator.update(dq / span, (x_e - x_a) / span, qdot)  # excitation and tracking
     x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
+    (during the excitation: plant.observe(now(), q, x_e, history): the joints' response)
     q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
     q_next = limits(q_next)                    # finite, rate, range, grip box: always
     hand.command(q_next); history.add(now(), q_next)
 
-``q_eff(t)`` is the command in effect at t: the last one sent strictly before t. A pair
+``q_eff(t)`` is the command in effect at t: the last one sent strictly before t; once the
+excitation has measured how the joints answer (:class:`~jacctl.timing.PlantMeter`, a lag
+behind a dead time, ``run.plant``), the joints' response to the commands by t. A pair
 spans ``span = m.t - t_a`` ~ ``run.pair_s``, by default the loop's measured delay
 (period + age, 1 capture with no latency): the tip's motion over the span grows with it
 while the noise of a difference of two positions does not (a 15 Hz camera two frames late
@@ -361,7 +364,8 @@ class Loop:
                 if last_phase != Phase.EXCITE:
                     hand.on_phase(PHASES[Phase.EXCITE])
                 phase, q_next = Phase.EXCITE, sweep(tau - t_excite)
-                meter.plant.observe(clock(), q, x_e[axes], history)  # how the joints answer
+                if meter.plant.observe(clock(), q, x_e[axes], history):  # how joints answer
+                    tell_timing(est, meter)  # J's scale and the plant's lag, measured
                 lo = x.copy() if lo is None else np.minimum(lo, x)
                 hi = x.copy() if hi is None else np.maximum(hi, x)
             else:

@@ -168,9 +168,10 @@ class PlantMeter:
         den = x.shape[1] * float(((u - u.mean(axis=0)) ** 2).sum())
         return float(np.sqrt(((x - x.mean(axis=0)) ** 2).sum() / den)) if den > 0 else 0.0
 
-    def observe(self, t: float, q: np.ndarray, x: np.ndarray, history: CommandHistory) -> None:
+    def observe(self, t: float, q: np.ndarray, x: np.ndarray, history: CommandHistory) -> bool:
         """Record the joints ``q`` read at ``t``, the tip ``x`` (task axes) and the command in
-        effect; refit and hand the history the response every ``refit_s``."""
+        effect; refit and hand the history the response when one is due. True when it
+        refitted (the timing has changed)."""
         if not self.t_cmd or history.last_t != self.t_cmd[-1]:
             self.t_cmd.append(history.last_t)
             self.cmd.append(history.last.copy())
@@ -184,6 +185,8 @@ class PlantMeter:
             self.response, self.fits = self.fit(), self.fits + 1
             if self.use:
                 history.plant = self.response
+            return True
+        return False
 
     @property
     def ready(self) -> bool:

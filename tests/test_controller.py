@@ -124,5 +124,19 @@ def test_gains_fall_with_the_measured_loop_delay(period, age, kp, ki, J):
     e = np.array([1e-4, 0.0])
     v = c.kp * e + c.ki * e * dt
     dq = c.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), dt)
-    np.testing.assert_allclose(dq, np.clip(0.8 * damped_pinv(J, c.config.eps) @ v * dt,
+    eps = 0.03 * np.sum(J * J) / 2  # the default damping: eps_rel 0.03 of trace(J J^T) / m
+    np.testing.assert_allclose(dq, np.clip(0.8 * damped_pinv(J, eps) @ v * dt,
                                            -0.5 * dt, 0.5 * dt), rtol=1e-9)
+
+
+def test_damping_is_relative_to_the_J_it_inverts(J):
+    # the same hand scaled 10x: the same joint motion for 10x the tip velocity (eps follows)
+    c = make(kp=1.0, ki=0.0, k_pb=0.0, smoothing=0.0, max_rate=100.0)
+    big = make(kp=1.0, ki=0.0, k_pb=0.0, smoothing=0.0, max_rate=100.0)
+    e = np.array([1e-4, -2e-4])
+    dq = c.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), 0.01)
+    dq_big = big.step(10 * J, np.zeros(2), 10 * e, np.zeros(2), np.zeros(6), np.zeros(6), 0.01)
+    np.testing.assert_allclose(dq_big, dq, rtol=1e-9)
+    fixed = make(kp=1.0, ki=0.0, k_pb=0.0, smoothing=0.0, max_rate=100.0, eps=0.0)
+    dq0 = fixed.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), 0.01)
+    assert np.linalg.norm(dq) < np.linalg.norm(dq0)  # damped: a shorter step than J+'s

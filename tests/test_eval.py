@@ -117,6 +117,7 @@ def test_conditions_are_plain_overrides():
                                                                     "freeze_after": 12.0}}
     assert resolve(BY_NAME["frozen-excitation"], {}, None)["run"]["freeze_after"] == 0.0
     assert resolve(BY_NAME["no-nullspace"], {}, None) == {"controller": {"k_pb": 0.0}}
+    assert resolve(BY_NAME["no-plant"], {}, None) == {"run": {"plant": False}}
     assert resolve(BY_NAME["speed-3x"], {}, 0.001)["task"]["speed"] == pytest.approx(0.003)
     assert [c.name for c in select("speed-2x,full")] == ["full", "speed-2x"]
 

@@ -66,7 +66,7 @@ def test_gate_on_measured_velocity_skips_the_update():
     est.reset(2, 3)
     assert not est.update(np.ones(3), np.ones(2), np.array([0.005, -0.009, 0.0]))
     np.testing.assert_array_equal(est.J, np.zeros((2, 3)))
-    np.testing.assert_array_equal(est.p, np.full(3, est.config.p_init))
+    np.testing.assert_array_equal(est.p, np.full(3, est.p_init))
     assert est.update(np.ones(3), np.ones(2), np.array([0.0, -0.02, 0.0]))
     assert np.abs(est.J).sum() > 0
 
@@ -99,6 +99,25 @@ def test_noisier_sensor_moves_J_less_per_update():
         est.update(np.array([0.05, 0.0]), np.array([1e-3]), MOVING)
         steps.append(float(est.J[0, 0]))
     assert 0 < steps[1] < steps[0] / 5  # 25x the variance: a much smaller step
+
+
+def test_p_follows_the_scale_of_J_the_loop_measured():
+    from jacctl import Timing
+
+    est = make()  # p_init = 0: p_share (0.1) x scale^2, constant (p_floor = p_init)
+    est.reset(1, 2)
+    before = est.p.copy()
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, scale=0.05))
+    np.testing.assert_allclose(est.p, [0.1 * 0.05**2] * 2)
+    assert (est.p_init, est.p_floor) == (pytest.approx(2.5e-4), pytest.approx(2.5e-4))
+    assert before[0] == est.P_UNMEASURED  # before the loop measured J's scale
+    est.p = np.array([2.5e-4, 1e-4])  # a shape the data gave it: kept, rescaled
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, scale=0.1))
+    np.testing.assert_allclose(est.p, [1e-3, 4e-4])
+    own = make(p_init=1e-3, p_floor=1e-4)
+    own.reset(1, 2)
+    own.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, scale=0.05))
+    np.testing.assert_allclose(own.p, [1e-3] * 2)  # a set p_init is kept
 
 
 def test_floor_above_init_is_refused():

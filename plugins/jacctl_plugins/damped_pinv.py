@@ -9,6 +9,11 @@ Damped right pseudo-inverse with a posture term through its approximate nullspac
     J+ = J^T (J J^T + eps I_m)^-1,    N = I_N - J+ J
     dq = (J+ v + k_pb N (q0 - q)) dt
 
+The damping is relative to the J it inverts, ``eps = eps_rel trace(J J^T) / m`` (the mean
+of J J^T's eigenvalues; ``eps_rel`` 0.03), so it damps the same share of a hand's weakest
+direction whatever the hand's size: the 1e-4 (m/rad)^2 the hands used to set each is
+0.03 of Shadow's fingers' trace/m (2.9e-3 at the start of tracking). ``eps >= 0`` fixes it.
+
 then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
 dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
 integration into the absolute command (the joint range is the loop's limit).
@@ -55,7 +60,10 @@ class DampedPinvController(Controller):
         ki: float = param(4.0, "integral gain Ki (1/s^2)", "[0, inf)")
         kd: float = param(0.0, "derivative gain Kd (-)", "[0, inf)")
         i_clip: float = param(0.02, "anti-windup clamp c on the error integral (m s)", "[0, inf)")
-        eps: float = param(0.004, "pseudo-inverse damping eps", "[0, inf)")
+        eps: float = param(-1.0, "pseudo-inverse damping eps ((m/rad)^2); -1 = eps_rel x "
+                           "trace(J J^T) / m of the J it inverts", "[-1, inf)")
+        eps_rel: float = param(0.03, "damping relative to J's mean squared singular value "
+                               "(when eps is -1)", "[0, inf)")
         k_pb: float = param(0.5, "posture pullback gain k_pb (1/s)", "[0, inf)")
         max_rate: float = param(0.5, "per-joint rate clip (rad/s)", "(0, inf)")
         smoothing: float = param(0.2, "low-pass weight of the previous increment", "[0, 1)")
@@ -93,7 +101,8 @@ class DampedPinvController(Controller):
         self.e_prev = e
         v = self.kp * e + self.ki * self.integral + c.kd * de + xdot_ref
 
-        Jp = damped_pinv(J, c.eps)
+        eps = c.eps if c.eps >= 0 else c.eps_rel * float(np.sum(J * J)) / len(J)
+        Jp = damped_pinv(J, eps)
         d = self.q0 - (q_cmd if c.posture == "command" else q)
         posture = d - Jp @ (J @ d)  # N d with N = I - J+ J, without forming N
         dq = (Jp @ v + c.k_pb * posture) * dt

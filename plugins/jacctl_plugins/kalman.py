@@ -27,9 +27,10 @@ class KalmanEstimator(Estimator):
 
     @dataclass(frozen=True)
     class Config:
-        r: float = param(0.01, "observation-noise variance r", "(0, inf)")
-        p_init: float = param(0.1, "initial covariance of each entry of J", "(0, inf)")
-        q: float = param(1e-6, "process-noise variance per step of each entry", "[0, inf)")
+        # the values every built-in hand used to set (the same on all): SI units
+        r: float = param(0.001, "observation-noise variance r", "(0, inf)")
+        p_init: float = param(0.003, "initial covariance of each entry of J", "(0, inf)")
+        q: float = param(1e-8, "process-noise variance per step of each entry", "[0, inf)")
         gate: float = param(1e-3, "min of max|qdot_meas| for an update (rad/s)", "[0, inf)")
 
     def __init__(self, config: Config = Config()):

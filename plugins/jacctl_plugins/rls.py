@@ -58,9 +58,13 @@ class RLSEstimator(Estimator):
     class Config:
         r: float = param(0.0, "variance of the observed tip velocity per axis ((m/s)^2); "
                          "0 = from the sensor's measured noise and rate", "[0, inf)")
-        p_init: float = param(2e-5, "initial (and maximum) variance of an entry of J "
-                              "((m/rad)^2)", "(0, inf)")
-        p_floor: float = param(2e-6, "variance floor of an entry of J ((m/rad)^2)", "(0, inf)")
+        p_init: float = param(0.0, "initial (and maximum) variance of an entry of J "
+                              "((m/rad)^2); 0 = p_share x J's scale^2 as the loop measures it "
+                              "in the excitation", "[0, inf)")
+        p_floor: float = param(0.0, "variance floor of an entry of J ((m/rad)^2); 0 = p_init "
+                               "(a constant diagonal gain)", "[0, inf)")
+        p_share: float = param(0.1, "p_init as a share of J's measured scale^2 (when p_init "
+                               "is 0)", "(0, inf)")
         noise_floor: float = param(1e-6, "least tip noise assumed when r is measured (m)",
                                    "(0, inf)")
         forgetting: float = param(0.999, "forgetting factor lambda", "(0, 1]")
@@ -69,21 +73,32 @@ class RLSEstimator(Estimator):
                                     "an innovation, so that it adapts slower than the control "
                                     "loop it feeds; 0 = no limit", "[0, inf)")
 
+    #: p_init before the loop has measured J's scale (and for a caller that never tells it)
+    P_UNMEASURED = 2e-5
+
     def __init__(self, config: Config = Config()):
-        if config.p_floor > config.p_init:
+        if config.p_init and config.p_floor > config.p_init:
             raise ConfigError(
                 f"estimator.p_floor={config.p_floor} must not exceed p_init={config.p_init}"
             )
         self.config = config
         self._J = np.zeros((0, 0))
         self.p = np.zeros(0)
+        self.p_init = config.p_init or self.P_UNMEASURED
+        self.p_floor = config.p_floor or self.p_init
         # before the loop has measured the sensor: the noise floor at a 50 Hz sensor, no latency
         self.r = config.r or 2.0 * (config.noise_floor * 50.0) ** 2
         self.step_max = self._step_max(period=1.0, delay=1.0)
 
     def set_timing(self, timing: Timing) -> None:
-        """r from the measured tip noise and capture interval (unless ``r`` is set)."""
+        """r from the measured tip noise and capture interval (unless ``r`` is set); p's
+        bounds from J's measured scale (unless ``p_init`` is set), p rescaled with them."""
         c = self.config
+        if not c.p_init and timing.scale > 0:
+            p_init = c.p_share * timing.scale**2
+            self.p = self.p * (p_init / self.p_init)
+            self.p_init = p_init
+            self.p_floor = c.p_floor or p_init
         if not c.r:
             s = max(timing.noise, c.noise_floor)
             self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
@@ -96,7 +111,7 @@ class RLSEstimator(Estimator):
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
-        self.p = np.full(n, self.config.p_init)
+        self.p = np.full(n, self.p_init)
 
     def update(self, qdot, xdot, qdot_meas) -> bool:
         c = self.config
@@ -107,7 +122,7 @@ class RLSEstimator(Estimator):
         h = pq @ qdot  # J's own uncertainty along qdot, per axis
         s = max(h + self.r, h / self.step_max)  # the step takes at most step_max of e
         self._J += np.outer(xdot - self._J @ qdot, pq) / s
-        self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), c.p_floor), c.p_init)
+        self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), self.p_floor), self.p_init)
         return True
 
     @property

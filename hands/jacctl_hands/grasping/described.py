@@ -27,14 +27,11 @@ from .description import HandDescription
 from .fingers import finger_names
 from .scene import Scene, build_spec
 
-#: gains used when a description gives none (SI units; eps relative to J J^T). The RLS
-#: covariance is held constant (p_floor = p_init, normalised LMS): J then stays in the span
-#: of the excitation's command increments (see docs/hands.md, wuji)
-DEFAULT_GAINS = {
-    "estimator.rls": {"p_init": 2e-6, "p_floor": 2e-6, "forgetting": 0.999},
-    "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
-    "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
-}
+#: gains used when a description gives none: none. The estimator's and the controller's
+#: steps derive from what the loop measures (J's scale, the noise, the sensor's and the
+#: joints' delay: docs/architecture.md "Timing"); a user's ``[gains]`` in a hand TOML and
+#: ``--set`` still set them.
+DEFAULT_GAINS: dict[str, dict] = {}
 
 
 @dataclass(frozen=True)
@@ -81,10 +78,11 @@ class DescribedHand(MujocoHand):
 
     @classmethod
     def recommended(cls, config) -> dict[str, dict]:
+        """A described hand's own ``[gains]`` (a user's TOML); the built-ins declare none."""
         try:
             desc = cls.description_for(config)
         except JacctlError:
-            return DEFAULT_GAINS
+            return {}
         return {k: dict(v) for k, v in (desc.gains or DEFAULT_GAINS).items()}
 
     @classmethod
