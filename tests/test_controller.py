@@ -124,7 +124,7 @@ def test_gains_fall_with_the_measured_loop_delay(period, age, kp, ki, J):
     e = np.array([1e-4, 0.0])
     v = c.kp * e + c.ki * e * dt
     dq = c.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), dt)
-    eps = 0.03 * np.sum(J * J) / 2  # the default damping: eps_rel 0.03 of trace(J J^T) / m
+    eps = 0.01 * np.sum(J * J) / 2  # the default damping: eps_rel 0.01 of trace(J J^T) / m
     np.testing.assert_allclose(dq, np.clip(0.8 * damped_pinv(J, eps) @ v * dt,
                                            -0.5 * dt, 0.5 * dt), rtol=1e-9)
 

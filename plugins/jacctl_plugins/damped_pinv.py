@@ -10,9 +10,13 @@ Damped right pseudo-inverse with a posture term through its approximate nullspac
     dq = (J+ v + k_pb N (q0 - q)) dt
 
 The damping is relative to the J it inverts, ``eps = eps_rel trace(J J^T) / m`` (the mean
-of J J^T's eigenvalues; ``eps_rel`` 0.03), so it damps the same share of a hand's weakest
-direction whatever the hand's size: the 1e-4 (m/rad)^2 the hands used to set each is
-0.03 of Shadow's fingers' trace/m (2.9e-3 at the start of tracking). ``eps >= 0`` fixes it.
+of J J^T's eigenvalues; ``eps_rel`` 0.01), so it damps the same share of a hand's weakest
+direction whatever the hand's size. The 1e-4 (m/rad)^2 every hand used to set is 0.005 of
+trace/m on wrist-assisted Shadow in xyz (singular values 0.2, 0.15, 0.016 m/rad: 0.004 there
+suppressed the weakest direction and the tip drifted), 0.02 on Wuji (0.09, 0.085, 0.014)
+and 0.03 on fingers-only Shadow in xy (trace/m 2.9e-3 at the start of tracking, whose
+weakest direction, 1.5e-3, no such damping touches); 0.01 is within 2x of the first two.
+``eps >= 0`` fixes it.
 
 then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
 dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
@@ -62,7 +66,7 @@ class DampedPinvController(Controller):
         i_clip: float = param(0.02, "anti-windup clamp c on the error integral (m s)", "[0, inf)")
         eps: float = param(-1.0, "pseudo-inverse damping eps ((m/rad)^2); -1 = eps_rel x "
                            "trace(J J^T) / m of the J it inverts", "[-1, inf)")
-        eps_rel: float = param(0.03, "damping relative to J's mean squared singular value "
+        eps_rel: float = param(0.01, "damping relative to J's mean squared singular value "
                                "(when eps is -1)", "[0, inf)")
         k_pb: float = param(0.5, "posture pullback gain k_pb (1/s)", "[0, inf)")
         max_rate: float = param(0.5, "per-joint rate clip (rad/s)", "(0, inf)")
