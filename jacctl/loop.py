@@ -348,7 +348,7 @@ class Loop:
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
             pair_ok = pair_ok and bool(chain)  # chain holds only finite x_e: prev_e among them
-            if pair_ok and tau > t_excite and not frozen and meter.plant.ready:
+            if pair_ok and tau > t_excite and not frozen and (tracking or meter.plant.ready):
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)
                     span = m.t - t_a

@@ -134,8 +134,9 @@ class PlantMeter:
     grip's load holds soft joints off their commands: ``b``; a loaded joint makes ``g < 1``
     of the commanded motion); (tau, d) on a grid (tau 0 and 2 ms - 1 s in 7 % steps, d 0 -
     0.2 s in 5 ms) minimise the residual pooled over the joints that moved. A hand whose
-    readings are its commands gives (0, 0). Fitted after ``first_s`` (1 s) of data and
-    refitted at 2, 4, 8 and 16 s (each fit ~0.1 s of computing); until the first fit the
+    readings are its commands gives (0, 0). Fitted after ``first_s`` (0.5 s) of data (and
+    10 readings) and refitted at 1, 2, 4, 8 and 16 s (each fit ~0.1 s of computing); until
+    the first fit the
     loop makes no estimation pairs (:attr:`ready`): a pair on the command motion would teach
     J the wrong thing. ``use`` (``run.plant``) decides whether the response reaches the
     history and the timing, not whether it is measured (the summary reports it either way).
@@ -144,7 +145,7 @@ class PlantMeter:
     LAGS = np.concatenate([[0.0], np.geomspace(0.002, 1.0, 92)])
     DEADS = np.arange(0.0, 0.2001, 0.005)
 
-    def __init__(self, use: bool = True, first_s: float = 1.0, h: float = 0.002):
+    def __init__(self, use: bool = True, first_s: float = 0.5, h: float = 0.002):
         self.use, self.h = use, h
         self.t: list[float] = []
         self.q: list[np.ndarray] = []
@@ -180,7 +181,7 @@ class PlantMeter:
         if np.all(np.isfinite(x)):
             self._x.append(np.asarray(x, float).copy())
             self._c.append(history.last.copy())
-        if t - self.t[0] >= self._next:
+        if t - self.t[0] >= self._next and len(self.t) >= 10:
             self._next *= 2.0
             self.response, self.fits = self.fit(), self.fits + 1
             if self.use:
@@ -190,7 +191,8 @@ class PlantMeter:
 
     @property
     def ready(self) -> bool:
-        """Whether pairs may be made: the response is measured (or not to be used)."""
+        """Whether the excitation's pairs may be made: the response is measured (or not to
+        be used). Tracking makes pairs either way (an excitation too short to fit has none)."""
         return self.fits > 0 or not self.use
 
     def fit(self) -> PlantResponse:

@@ -105,7 +105,7 @@ class DampedPinvController(Controller):
         self.e_prev = e
         v = self.kp * e + self.ki * self.integral + c.kd * de + xdot_ref
 
-        eps = c.eps if c.eps >= 0 else c.eps_rel * float(np.sum(J * J)) / len(J)
+        eps = c.eps if c.eps >= 0 else c.eps_rel * float(np.sum(J * J)) / len(J) + 1e-12
         Jp = damped_pinv(J, eps)
         d = self.q0 - (q_cmd if c.posture == "command" else q)
         posture = d - Jp @ (J @ d)  # N d with N = I - J+ J, without forming N
