@@ -22,7 +22,9 @@ from jacctl import JacctlError, param
 from ..axes import axes_of
 from ..axes import log as note
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
+from ..mujoco.scene import DEFAULT_SCENE
 from .description import HandDescription
 from .fingers import finger_names
 from .scene import Scene, build_spec
@@ -90,9 +92,11 @@ class DescribedHand(MujocoHand):
         """The generic pipeline (:func:`jacctl_hands.grasping.pipeline.make_grasp`)."""
         from .pipeline import make_grasp
 
-        desc = cls.description_for(config)
+        desc = cls.description_with_pen(config)
+        if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
+            desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "
-            f"{len(desc.controlled)} joints")
+            f"{len(desc.controlled)} joints, actuator profile {config.actuator}")
         if config.fingers_only and not desc.wrist:
             note.warning("jacctl: hand %s controls no wrist joints: --fingers-only changes "
                          "nothing", desc.name)
@@ -107,8 +111,30 @@ class DescribedHand(MujocoHand):
             f"J singular values {f['singular_values_mm_per_rad']} mm/rad")
         return size_poses(Sf, dj, log=log)  # grip poses from the reach box, validated
 
+    def profiles(self) -> dict:
+        return dict(self.description().actuators)
+
+    @classmethod
+    def description_with_pen(cls, config) -> HandDescription:
+        """``description_for(config)`` with the pen of ``hand.pen_*`` in its scene."""
+        from ..mujoco.pens import requested, scene_overrides
+
+        desc = cls.description_for(config)
+        want = requested(config)
+        if want:
+            desc = dataclasses.replace(desc, scene={**desc.scene, **scene_overrides(
+                want, desc.scene, DEFAULT_SCENE)})
+        return desc
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        from ..mujoco.pens import material_of_description
+
+        return material_of_description(cls.description_for(config))
+
     def _grasp_file(self, desc: HandDescription) -> Path:
-        path = Path(self.config.grasp) if self.config.grasp else desc.grasp_path()
+        path = Path(self.config.grasp) if self.config.grasp else \
+            profile_grasp(desc.grasp_path(), self.config.actuator)
         if path is None or not path.exists():
             raise JacctlError(
                 f"hand {desc.name!r} has no grasp file{f' ({path})' if path else ''}; make one "
@@ -118,19 +144,21 @@ class DescribedHand(MujocoHand):
 
     def _build(self):
         desc = self.description()
-        path = self._grasp_file(desc)
+        path = self.pen_grasp(self._grasp_file(desc), {**DEFAULT_SCENE, **desc.scene})
         grasp = Grasp.load(path)
         fingers = self.config.fingers_only and desc.wrist
         check_joint_set(path, grasp.controlled, self.controlled(desc),
                         f"hand {desc.name!r}" + (" (fingers only)" if fingers else ""),
                         f"; make one with: jacctl grasp --hand {self.plugin_name} "
                         f"--fingers-only ... --out FILE" if fingers else "")
+        grasp = self._fit_grasp(grasp, lambda p, g: build_spec(
+            desc, {**g.scene, "actuator": p}, keyframe=(g.qpos, g.ctrl)).compile(), path)
         spec = build_spec(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))
         m = spec.compile()
         if m.nq != grasp.qpos.size or m.nu != grasp.ctrl.size:
             raise JacctlError(f"grasp file {path} does not fit the model of hand {desc.name!r}")
         if not (self.config.markers or self.config.surface == "paper"):
-            return m, grasp
+            return (self._compile(spec) if self.mount_joints else m), grasp
         if self.config.markers:  # the shared placement: chosen from the scene
             from ..markers import add_scene_markers
 
@@ -143,7 +171,7 @@ class DescribedHand(MujocoHand):
             mujoco.mj_kinematics(m, d)
             add_paper(spec, d.site("pen_tip").xpos.copy(), self.config.paper_stiffness,
                       self.config.paper_friction)
-        return spec.compile(), grasp
+        return self._compile(spec), grasp
 
     def paper_press(self) -> float:
         return self.config.paper_press

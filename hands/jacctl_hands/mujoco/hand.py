@@ -13,85 +13,21 @@ The paper frame of a simulated hand is the world frame (x, y horizontal, z up).
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand, param
+from jacctl import ConfigError, HandInfo, JacctlError, SimulatedHand
 from jacctl import recovery
 
-from ..axes import axes_of, deprecated_task, log
+from ..axes import axes_of, log
+from .actuators import CommandPath, check_profile, profile_of, \
+    transfer_commands
+from .legacy import as_config, upgrade_config
+from .config import Grasp, MujocoHandConfig, check_joint_set  # noqa: F401 (their home)
 from .inhand import InHandMeter, MotionShare, joint_group, palm_body
-
-
-@dataclass(frozen=True)
-class MujocoHandConfig:
-    """Fields every MuJoCo hand has; a hand's ``Config`` subclasses this and adds its own."""
-
-    axes: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
-    task: str = deprecated_task()
-    grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
-    max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
-    start_noise: float = param(0.002, "seeded perturbation of the grip command (rad)",
-                               "[0, 0.05]")
-    push_at: float = param(-1.0, "push the pen at this simulated time (s); -1 = never",
-                           "[-1, inf)")
-    push_s: float = param(0.1, "duration of the push (s)", "[0, 10]")
-    push_force: tuple[float, ...] = param((0.5, 0.0, 0.0), "push force on the pen (N, xyz)")
-    fingers_only: bool = param(False, "leave the wrist out of the controlled joints and hold "
-                               "it at its grip command (pure in-hand writing; a hand "
-                               "without a wrist: no change)")
-    # the simulation's idealisations, to measure what each buys (docs/results.md)
-    sim_noslip: int = param(-1, "noslip solver iterations; -1 = the scene's", "[-1, 1000]")
-    sim_cone: str = param("", "friction cone; empty = the scene's",
-                          choices=("", "pyramidal", "elliptic"))
-    sim_servo_scale: float = param(1.0, "scale of every position servo's stiffness kp (kv by "
-                                   "its square root); 1 = the scene's", "(0, 100]")
-    sim_pen_friction: float = param(-1.0, "sliding friction of the pen's geoms; -1 = the "
-                                    "scene's", "[-1, 10]")
-
-
-@dataclass(frozen=True)
-class Grasp:
-    """A pen grasp: the keyframe, the controlled actuators and the excitation poses."""
-
-    qpos: np.ndarray
-    ctrl: np.ndarray
-    controlled: tuple[str, ...]
-    grip_poses: np.ndarray
-    scene: dict
-
-    @classmethod
-    def load(cls, path: str | Path) -> "Grasp":
-        try:
-            d = json.loads(Path(path).read_text())
-            return cls(
-                qpos=np.asarray(d["qpos"], float),
-                ctrl=np.asarray(d["ctrl"], float),
-                controlled=tuple(d["controlled"]),
-                grip_poses=np.asarray(d["grip_poses"], float),
-                scene=dict(d.get("scene", {})),
-            )
-        except FileNotFoundError:
-            raise JacctlError(f"grasp file {path} does not exist") from None
-        except (ValueError, KeyError, TypeError) as exc:
-            raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
-
-
-def check_joint_set(path, have, want, label: str, hint: str = "") -> None:
-    """Refuse a grasp file made for another joint set, naming the lists that differ."""
-    if list(have) == list(want):
-        return
-    extra = [n for n in have if n not in want]
-    missing = [n for n in want if n not in have]
-    raise JacctlError(
-        f"grasp file {path} controls {list(have)}, {label} controls {list(want)}"
-        + (f" (only in the file: {extra}" if extra else " (")
-        + (f"{'; ' if extra else ''}only in the hand: {missing}" if missing else "")
-        + (")" if extra or missing else "same joints, another order)") + hint)
+from .mount import Mount, add_mount_joints
 
 
 class MujocoHand(SimulatedHand):
@@ -103,6 +39,31 @@ class MujocoHand(SimulatedHand):
     lost_contact_s = 0.5
 
     Config = MujocoHandConfig
+    #: the simulated arm (``--arm sim``) sets this before ``open``: the scene then gets
+    #: slide joints under the hand's root (:mod:`.mount`) and ``self.mount`` moves them
+    mount_joints = False
+    default_arm = "sim"
+
+    def _compile(self, spec) -> mujoco.MjModel:
+        """The scene compiled, with the arm's mount joints when an arm asked for them
+        (a hand's ``_build`` compiles through this)."""
+        if self.mount_joints:
+            add_mount_joints(spec)
+        return spec.compile()
+
+    def __init_subclass__(cls, **kwargs):
+        """A subclass whose ``Config`` does not subclass the base's (the previous release's
+        docs showed a plain dataclass) gets one that does, for one release, with a
+        DeprecationWarning saying what to change (:func:`.legacy.upgrade_config`)."""
+        super().__init_subclass__(**kwargs)
+        upgrade_config(cls, MujocoHandConfig)
+
+    @property
+    def axes(self) -> str:
+        """The task axes, "xy" or "xyz" (``hand.axes``, or the deprecated ``hand.task``):
+        read from the config, so a subclass whose ``__init__`` only sets ``self.config``
+        (the previous release's docs) still has them."""
+        return axes_of(self.config, note=False)
 
     def _build(self) -> tuple[mujoco.MjModel, Grasp]:
         raise NotImplementedError
@@ -110,6 +71,31 @@ class MujocoHand(SimulatedHand):
     def wrist(self) -> list[str]:
         """The wrist's actuator names (``hand.fingers_only`` holds them); default none."""
         return []
+
+    def profiles(self) -> dict:
+        """The hand's own actuator profiles besides ``stiff`` and ``asset``
+        (:class:`~.actuators.Profile` by name); default none."""
+        return {}
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        """What this hand's grasp depends on besides the pen and the search (its model):
+        part of the cache key of the grasps made for other pens (:mod:`.pens`)."""
+        raise JacctlError(f"hand {cls.__name__} cannot make grasps for other pens "
+                          "(hand.pen_*): it has no grasp maker")
+
+    @classmethod
+    def grasp_search(cls, config) -> dict:
+        """The config's search settings a grasp depends on (part of the cache key)."""
+        return dict(axes=axes_of(config, note=False), fingers_only=bool(config.fingers_only),
+                    actuator=config.actuator)
+
+    def pen_grasp(self, path, defaults: dict):
+        """The grasp file for the configured pen: ``path`` (the hand's), or the grasp made
+        and cached for another pen (:func:`jacctl_hands.mujoco.pens.grasp_for_pen`)."""
+        from .pens import grasp_for_pen
+
+        return grasp_for_pen(type(self), self.config, Path(path), defaults)
 
     @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:
@@ -125,14 +111,20 @@ class MujocoHand(SimulatedHand):
             raise TypeError(f"{type(self).__name__}.Config must subclass MujocoHandConfig "
                             f"(jacctl_hands.api), not {type(config).__name__}")
         self.config = config
-        self.axes = axes_of(config)
+        axes_of(config)  # the note, once, if the old name hand.task is used
+        from .pens import check
+
+        check(config)  # a pen outside the checked sizes: one line, before anything moves
         if len(config.push_force) != 3:
             raise ConfigError(f"hand.push_force={config.push_force}: expected 3 numbers (N)")
 
     def open(self, rng: np.random.Generator) -> HandInfo:
+        self.config = as_config(type(self), self.config, MujocoHandConfig)  # an old-style one
         if self.config.fingers_only and not self.wrist():
             log.warning("jacctl: hand %s controls no wrist joints: hand.fingers_only changes "
                         "nothing", type(self).__name__)
+        check_profile(self.config.actuator, getattr(self, "plugin_name", type(self).__name__),
+                      self.profiles())
         model, grasp = self._build()
         self._idealise(model)
         self.model, self.data, self.grasp = model, mujoco.MjData(model), grasp
@@ -150,6 +142,10 @@ class MujocoHand(SimulatedHand):
                 raise JacctlError(f"grasp names actuator {name!r}, which the model does not have")
             ids.append(i)
         self.ids = np.array(ids)
+        prof = self.profiles().get(self.config.actuator)
+        sp = prof.path(model, self.ids) if prof is not None else None
+        self.path = None if sp is None else CommandPath(sp, self.data.ctrl[self.ids],
+                                                        model.opt.timestep)
         self.tip_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "pen_tip")
         self.pen_body = int(model.site_bodyid[self.tip_id])
         self.pen_geoms = set(np.flatnonzero(model.geom_bodyid == self.pen_body).tolist())
@@ -157,6 +153,8 @@ class MujocoHand(SimulatedHand):
         self.pen_start = self.data.xpos[self.pen_body].copy()
         self.paper_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "paper")
         self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
+        self._touch = False
+        self.mount = Mount(model) if self.mount_joints else None
         self._last_contact_t = self.data.time
 
         lower, upper = model.actuator_ctrlrange[self.ids].T.copy()
@@ -166,6 +164,10 @@ class MujocoHand(SimulatedHand):
             q_grip = np.clip(q_grip + rng.uniform(-start_noise, start_noise, q_grip.size),
                              lower, upper)
         self.data.ctrl[self.ids] = q_grip
+        if self.path is not None:
+            self.path.y = q_grip.copy()
+            self.path.submit(self.data.time - self.path.lag, q_grip)
+            self.data.ctrl[self.ids] = self.path.setpoint(self.data.time)
         self.info = HandInfo(
             joints=tuple(n.split(":")[-1].removeprefix("A_") for n in grasp.controlled),
             lower=lower, upper=upper,
@@ -175,6 +177,23 @@ class MujocoHand(SimulatedHand):
         )
         self.in_hand = self.motion = None  # made from the final info (see _meters)
         return self.info
+
+    def _fit_grasp(self, grasp: Grasp, build, path) -> Grasp:
+        """``grasp`` moved onto the configured actuator profile when it was made for another
+        (:func:`~.actuators.transfer_commands`: the same static servo torques, so the same
+        squeeze); ``build(profile, grasp)`` compiles the scene for a profile."""
+        have, want = profile_of(grasp.scene), self.config.actuator
+        if have == want:
+            return grasp
+        m0, m1 = build(have, grasp), build(want, grasp)
+        ids = [m1.actuator(n).id for n in grasp.controlled]
+        ctrl, poses = transfer_commands(m0, m1, grasp.qpos, grasp.ctrl, ids, grasp.grip_poses)
+        log.warning("jacctl: grasp file %s was made for the actuator profile %r; its commands "
+                    "are moved to %r with the same static servo torques (a grasp made for it: "
+                    "jacctl grasp --hand ... --set hand.actuator=%s --out FILE)", path, have,
+                    want, want)
+        return Grasp(qpos=grasp.qpos, ctrl=ctrl, controlled=grasp.controlled,
+                     grip_poses=poses, scene={**grasp.scene, "actuator": want})
 
     def _idealise(self, model: mujoco.MjModel) -> None:
         """Apply the ``sim_*`` overrides of the scene's contact and servo settings."""
@@ -215,13 +234,22 @@ class MujocoHand(SimulatedHand):
         n = int(round((t - self.data.time) / dt))
         c = self.config
         t0, t1 = c.push_at, c.push_at + c.push_s
-        if t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1:
+        mount = self.mount
+        if mount is not None:
+            mount.apply(self.data)  # a still mount: held where it is, at rest
+        moving = mount is not None and mount.moving(self.data.time, self.data.time + n * dt)
+        quiet = t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1
+        if quiet and not moving and self.path is None:
             if n > 0:
                 mujoco.mj_step(self.model, self.data, nstep=n)
             return
-        for _ in range(n):  # step by step only while a push may start or end
+        for _ in range(n):  # step by step while a push may start or end, a move or a servo
+            if self.path is not None:  # path runs
+                self.data.ctrl[self.ids] = self.path.setpoint(self.data.time)
             on = t0 <= self.data.time < t1
             self.data.xfrc_applied[self.pen_body, :3] = c.push_force if on else 0.0
+            if moving:
+                mount.apply(self.data)
             mujoco.mj_step(self.model, self.data)
         self.data.xfrc_applied[self.pen_body, :3] = 0.0
 
@@ -234,7 +262,9 @@ class MujocoHand(SimulatedHand):
         if phase == "track" and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
-            press = self.paper_press()
+            # with an arm the sheet comes up to touch the tip and the arm presses the pen
+            # into it when it sets it down (arm.sim): no press-in under a still pen
+            press = self.paper_press() if self.mount is None else 0.0
             self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
 
     def paper_press(self) -> float:
@@ -244,12 +274,18 @@ class MujocoHand(SimulatedHand):
 
     def _record_ink(self) -> None:
         d = self.data
+        self._touch = False
         for c in d.contact[: d.ncon]:
             pair = {int(c.geom1), int(c.geom2)}
             if self.paper_geom in pair and pair & self.pen_geoms:
                 tip = d.site_xpos[self.tip_id]
                 self.ink.append((float(d.time), float(tip[0]), float(tip[1])))
+                self._touch = True
                 return
+
+    def touching(self) -> bool | None:
+        """Whether the tip touched the sheet at the last read (None: no sheet)."""
+        return self._touch if self.paper_geom >= 0 else None
 
     def close(self) -> None:
         """Write ``ink.csv`` (where the tip touched the paper) into the run folder."""
@@ -260,13 +296,29 @@ class MujocoHand(SimulatedHand):
     def read(self):
         if self.paper_geom >= 0:
             self._record_ink()
-        return (self.data.actuator_length[self.ids].copy(),
+        q, v = (self.data.actuator_length[self.ids].copy(),
                 self.data.actuator_velocity[self.ids].copy())
+        return (q, v) if self.path is None else self.path.read(q, v)
 
     def command(self, q) -> None:
-        self.data.ctrl[self.ids] = q
-        if self.in_hand is not None:  # from the start of tracking
+        """The joints' new setpoint: at once, or through the profile's servo path (bus
+        delay, encoder steps, backlash; :class:`~.actuators.CommandPath`)."""
+        if self.path is None:
+            self.data.ctrl[self.ids] = q
+        else:
+            self.path.submit(self.data.time, q)
+        if self.in_hand is not None:  # from the start of tracking; over strokes only
+            if self.mount is not None and self._mount_busy():
+                self._moved = True  # the arm's motion, reported as the arm's (not in-hand)
+                return
+            if getattr(self, "_moved", False):  # re-anchor the grip after a move
+                self._moved = False
+                self.in_hand.start(self.data)
             self.in_hand.add(self.data)
+
+    def _mount_busy(self) -> bool:
+        """The mount moved within the last 0.3 s (a move, and the grip settling after it)."""
+        return self.mount.moving(self.data.time - 0.3, self.data.time)
 
     def observe(self, step) -> None:
         """Told every logged step (the ``jacctl_step`` hook of :mod:`jacctl_hands.mjcf`):
@@ -290,7 +342,9 @@ class MujocoHand(SimulatedHand):
         return self.data.site_xpos[self.tip_id].copy()
 
     def pen_held(self) -> bool:
-        if np.linalg.norm(self.data.xpos[self.pen_body] - self.pen_start) > self.lost_distance:
+        start = self.pen_start if self.mount is None else \
+            self.pen_start + self.mount.offset(self.data.time)  # carried by the arm
+        if np.linalg.norm(self.data.xpos[self.pen_body] - start) > self.lost_distance:
             return False
         d = self.data
         for c in d.contact[: d.ncon]:

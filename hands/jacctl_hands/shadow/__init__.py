@@ -18,13 +18,16 @@ commanded. Ring and little fingers hold their grasp pose.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 from jacctl import Plugin, hookimpl, param
 
 from ..axes import axes_of
 from ..grasping.fingers import finger_names
 from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
+from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
 from .scene import CONTROLLED, WRIST, asset_dir
 from .scene import DATA_JSON as DATA
@@ -43,6 +46,8 @@ class ShadowHand(MujocoHand):
     """Shadow Dexterous Hand (MuJoCo, gymnasium-robotics assets), pen tripod grip: the 11
     finger joints, the wrist held (default), or 13 with the wrist
     (``hand.fingers_only=false``)."""
+
+    plugin_name = "shadow"  # its messages and its pen grasps' cache files use it
 
     @dataclass(frozen=True)
     class Config(MujocoHandConfig):
@@ -67,9 +72,27 @@ class ShadowHand(MujocoHand):
         """Shadow's own tripod fit and remount, then the shared steps (:mod:`.grasp`)."""
         from .grasp import make_grasp
 
+        from ..mujoco.pens import requested, scene_overrides
+        from .scene import DEFAULT_SCENE
+
         squeeze = search.get("squeeze") or (None,)
+        pen = scene_overrides(requested(config), {}, DEFAULT_SCENE)
         return make_grasp(squeeze[0], axes_of(config, note=False), log=log,
-                          fingers_only=config.fingers_only)
+                          fingers_only=config.fingers_only, actuator=config.actuator,
+                          pen=pen)
+
+    @classmethod
+    def grasp_material(cls, config) -> str:
+        """The asset files and this scene's defaults (the cache key of other pens' grasps)."""
+        import json
+
+        from ..mujoco.pens import file_digest
+        from .scene import DEFAULT_SCENE
+
+        d = asset_dir()
+        return json.dumps(dict(assets=file_digest(*(d / f for f in (
+            "manipulate_pen.xml", "robot.xml", "shared.xml"))), scene=DEFAULT_SCENE),
+            sort_keys=True)
 
     def wrist(self) -> list[str]:
         return list(WRIST)
@@ -82,13 +105,23 @@ class ShadowHand(MujocoHand):
         from .scene import build_spec, pen_ends
 
         fingers = self.config.fingers_only
-        path = self.config.grasp or (DATA_FINGERS if fingers else DATA)
+        from .scene import DEFAULT_SCENE
+
+        path = self.pen_grasp(self.config.grasp or profile_grasp(
+            DATA_FINGERS if fingers else DATA, self.config.actuator), DEFAULT_SCENE)
         grasp = Grasp.load(path)
         check_joint_set(path, grasp.controlled,
                         finger_names(CONTROLLED, WRIST) if fingers else CONTROLLED,
                         "hand shadow " + ("(fingers only, hand.fingers_only=true)" if fingers
                                           else "(wrist assisted, hand.fingers_only=false)"))
-        spec = build_spec(data_json=str(path))
+        dj = json.loads(Path(path).read_text())
+
+        def build(profile, g):
+            return build_spec(data_json=dict(dj, ctrl=list(g.ctrl)),
+                              scene={"actuator": profile})
+
+        grasp = self._fit_grasp(grasp, lambda p, g: build(p, g).compile(), path)
+        spec = build(self.config.actuator, grasp)
         if self.config.markers:
             # the shared placement (camera and board chosen from the scene); the marker
             # stays on the pen's top end with the 0.5 g per geom this hand was tuned with
@@ -97,7 +130,7 @@ class ShadowHand(MujocoHand):
         if self.config.surface == "paper":
             tip, _ = pen_ends(grasp.qpos, spec)
             add_paper(spec, tip, self.config)
-        return spec.compile(), grasp
+        return self._compile(spec), grasp
 
 
 @hookimpl
