@@ -12,11 +12,14 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
     estimator.update(dq / span, (x_e - x_a) / span, qdot)  # excitation and tracking
     x_now = x + J (q_cmd - q_eff(m.t))         # predicted tip now (run.predict) ...
+    (during the excitation: plant.observe(now(), q, x_e, history): the joints' response)
     q_next = sweep(t) | controller.step(J, x_now, x*(now), xdot*(now), q_cmd, dt)
     q_next = limits(q_next)                    # finite, rate, range, grip box: always
     hand.command(q_next); history.add(now(), q_next)
 
-``q_eff(t)`` is the command in effect at t: the last one sent strictly before t. A pair
+``q_eff(t)`` is the command in effect at t: the last one sent strictly before t; once the
+excitation has measured how the joints answer (:class:`~jacctl.timing.PlantMeter`, a lag
+behind a dead time, ``run.plant``), the joints' response to the commands by t. A pair
 spans ``span = m.t - t_a`` ~ ``run.pair_s``, by default the loop's measured delay
 (period + age, 1 capture with no latency): the tip's motion over the span grows with it
 while the noise of a difference of two positions does not (a 15 Hz camera two frames late
@@ -70,7 +73,7 @@ from .errors import JacctlError
 from .excitation import CatmullRomSweep
 from .interfaces import Controller, Estimator, Hand, HandInfo, Sensor, SimulatedHand, Task
 from .limits import UnsafeCommand, apply_limits, default_limits
-from .timing import CommandHistory, OutlierGate, TimingMeter
+from .timing import CommandHistory, OutlierGate, PlantMeter, TimingMeter
 
 
 
@@ -122,6 +125,11 @@ class RunConfig:
                                 "[0, inf)")
     predict: bool = param(True, "control on the tip predicted now from the delayed measurement "
                                 "and the commands sent since its capture")
+    plant: bool = param(True, "measure the joints' response to the commands during the "
+                              "excitation and use it: pairs, prediction and the outlier gate "
+                              "on the motion the joints made, the loop delay the gains derive "
+                              "from includes their lag; false = joints taken to be where they "
+                              "were told (ablation; still measured and reported)")
     freeze_after: float = param(
         -1.0, "stop updating J this long into tracking (s); -1 = never (the paper's ablation)",
         "[-1, inf)",
@@ -307,7 +315,7 @@ class Loop:
         clock = ((lambda: hand.time) if isinstance(hand, SimulatedHand)
                  else getattr(sensor, "now", time.monotonic))
         history = CommandHistory(clock(), q_cmd)
-        meter = self.meter = TimingMeter(sensor.period)  # meter.pair_s set with the excitation
+        meter = self.meter = TimingMeter(sensor.period, plant=PlantMeter(cfg.plant))
         gate = self.gate = OutlierGate(cfg.outlier_gate)
         dq_prev = np.zeros(info.n)
         t0 = prev_t = prev_e = prev_x = None
@@ -367,7 +375,8 @@ class Loop:
             if not pair_ok:
                 chain.clear()  # a break in the captures: pairs start afresh
             pair_ok = pair_ok and bool(chain)  # chain holds only finite x_e: prev_e among them
-            if pair_ok and tau > t_excite and not frozen and not busy:
+            if (pair_ok and tau > t_excite and not frozen and not busy
+                    and (tracking or meter.plant.ready)):
                 if cfg.pairing == "history":
                     t_a, x_a = base_of(chain, m.t, pair_s)
                     span = m.t - t_a
@@ -383,6 +392,8 @@ class Loop:
                 if last_phase != Phase.EXCITE:
                     hand.on_phase(PHASES[Phase.EXCITE])
                 phase, q_next = Phase.EXCITE, sweep(tau - t_excite)
+                if meter.plant.observe(clock(), q, x_e[axes], history):  # how joints answer
+                    tell_timing(est, meter)  # J's scale and the plant's lag, measured
                 lo = x.copy() if lo is None else np.minimum(lo, x)
                 hi = x.copy() if hi is None else np.maximum(hi, x)
             else:
@@ -405,7 +416,8 @@ class Loop:
                 x_now, r_now, v_now = x[axes], x_ref[axes], xdot_ref[axes]
                 if cfg.predict:  # act on now: the tip the commands sent since the capture
                     x_now = x_now + est.J @ history.moved(m.t)  # put it at,
-                    r_now, v_now = stage.fingers(ts + age, *self.task.reference(ts + age))
+                    ahead = ts + age + history.plant.delay  # x* when the joints get there
+                    r_now, v_now = stage.fingers(ahead, *self.task.reference(ahead))
                     r_now, v_now = r_now[axes], v_now[axes]  # and x*
                 q_next = self.controller.step(est.J, x_now, r_now, v_now, q_cmd, q, max(dt, 1e-9))
             last_phase = phase
