@@ -59,6 +59,14 @@ DESCRIPTION = dict(
     # reproduces orca_sim/grasp.json exactly.
     scene=dict(pen_radius=0.015, pen_length=0.18, tip_offset=0.12, kp_scale=10.0),
     search=dict(max_dq=0.02, yaw_deg=90.0, squeeze=(8.0,), ik_seeds=(0,)),
+    gains={  # tuned here; the derived rules do not yet match them (issue 19, item 4)
+        # p in (m/rad)^2, r measured from the sensor (rls docstring)
+        "estimator.rls": {"p_init": 2e-4, "p_floor": 2e-5, "forgetting": 0.999},
+        "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
+        # k_pb 3: the best tried under the ideal and both late sensors (window table in
+        # docs/hands.md; with the ideal sensor alone 3-10 all complete)
+        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 3.0},
+    },
 )
 
 
