@@ -26,7 +26,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .interfaces import Timing
 
@@ -209,6 +208,7 @@ class PlantMeter:
                      0, None)  # (deads, readings): the grid step in effect at t - d
         qc = q - q.mean(axis=0)
         sst = float((qc * qc).sum())
+        from scipy.signal import lfilter  # here: importing scipy.signal costs every CLI 1.7 s
 
         def score(lag: float):
             a = np.exp(-self.h / lag) if lag > 0.0 else 0.0
