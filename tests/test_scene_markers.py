@@ -45,6 +45,19 @@ def test_every_mujoco_hand_is_listed():
     assert found - {"example-wuji"} <= set(HANDS), found
 
 
+def first_frame(hand):
+    """The aruco sensor's tip and detected marker ids in the first rendered frame of
+    ``hand``'s scene (the sensor opened and closed around it)."""
+    sensor = ArucoSensor(ArucoSensor.Config(paper_frames=1))
+    sensor.open(hand, np.random.default_rng(0))
+    try:
+        _, img = sensor.source.grab()
+        z, dets, _ = sensor.measure(img)
+    finally:
+        sensor.close()
+    return z, dets
+
+
 @pytest.mark.parametrize("name", sorted(HANDS))
 def test_scene_has_markers_and_the_camera_sees_pen_and_board(name):
     pytest.importorskip("cv2")
@@ -58,13 +71,7 @@ def test_scene_has_markers_and_the_camera_sees_pen_and_board(name):
            for n in ("aruco_desk0", "aruco_desk1", "aruco_desk2", "aruco_pen", "aruco_pen_stem")]
     assert min(ids) >= 0
     assert (m.geom_contype[ids] == 0).all() and (m.geom_conaffinity[ids] == 0).all()
-    sensor = ArucoSensor(ArucoSensor.Config(paper_frames=1))
-    sensor.open(hand, np.random.default_rng(0))
-    try:
-        _, img = sensor.source.grab()
-        z, dets, _ = sensor.measure(img)
-    finally:
-        sensor.close()
+    z, dets = first_frame(hand)
     assert {0, 1, 2, 10} <= set(dets), sorted(dets)
     err = np.linalg.norm(z - hand.true_tip()) * 1e3
     assert err < 1.0, f"{name}: first-frame tip error {err:.2f} mm"

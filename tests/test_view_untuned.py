@@ -18,7 +18,7 @@ LEFT = Path(__file__).parent / "data" / "wuji_left"
 def test_a_hand_the_view_search_was_not_tuned_on_gets_a_view_the_sensor_uses():
     pytest.importorskip("cv2")
     from jacctl_hands.markers import geometry
-    from jacctl_plugins.aruco import ArucoSensor
+    from test_scene_markers import first_frame
 
     cls = PluginManager().get("hand", "mjcf").factory
     hand = cls(cls.Config(description=str(LEFT / "hand.toml")))
@@ -26,13 +26,7 @@ def test_a_hand_the_view_search_was_not_tuned_on_gets_a_view_the_sensor_uses():
     view = geometry(hand.model)["view"]
     assert view["ok"], view
     assert view["mount"].startswith("shaft") and view["view_angle_deg_max"] <= 50.0
-    sensor = ArucoSensor(ArucoSensor.Config(paper_frames=1))
-    sensor.open(hand, np.random.default_rng(0))
-    try:
-        _, img = sensor.source.grab()
-        z, dets, _ = sensor.measure(img)
-    finally:
-        sensor.close()
+    z, dets = first_frame(hand)
     assert {0, 1, 2, 10} <= set(dets), sorted(dets)
     assert np.linalg.norm(z - hand.true_tip()) < 1e-3
 
