@@ -63,7 +63,7 @@ def _status(server, t0) -> str:
     return (f"serve: t={time.monotonic() - t0:6.1f} s  real-time factor {p.rtf():.3f} "
             f"(capacity {p.capacity():.1f}x, worst lag {p.stats['behind_max_s'] * 1e3:.0f} ms)  "
             f"bus {bus.counts['packets']} packets  camera {fps:.1f} fps "
-            f"(render {ms:.0f} ms, {cam.late} late)")
+            f"(render {ms:.0f} ms, {cam.late} late, {cam.dropped} dropped)")
 
 
 @click.command("serve")
@@ -88,6 +88,14 @@ def _status(server, t0) -> str:
 @click.option("--camera-nice", default=5, show_default=True,
               help="niceness of the render thread (Linux): higher leaves more CPU to the bus "
                    "and physics, and gives the camera less")
+@click.option("--delay", default=0.0, show_default=True,
+              help="the webcam's exposure-to-send delay (s): each frame leaves this long "
+                   "after its exposure, one that is not ready by then is dropped; 0 = each "
+                   "as soon as it is encoded")
+@click.option("--frame-log", is_flag=True,
+              help="diagnostic: paint each frame's index into its bottom-left edge and "
+                   "write frames.csv (index, sim and monotonic capture time, ready, sent) "
+                   "to the folder at exit")
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
 @click.option("--max-lag", default=1.0, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
@@ -100,7 +108,7 @@ def _status(server, t0) -> str:
 @click.option("--status-every", default=5.0, show_default=True,
               help="status line interval (s); 0 = none")
 def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window, camera_nice,
-          http_port, max_lag,
+          delay, frame_log, http_port, max_lag,
           torque_off, faults, duration, seed, status_every):
     """A virtual ORCA hand: orca-sim's physics in real time behind a Dynamixel bus on a
     pseudo-terminal, and its desk camera as an MJPEG webcam. Prints `connect: ...`, the
@@ -113,7 +121,8 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
         folder = Path(folder) if folder else Path(tempfile.mkdtemp(prefix="jacctl-serve-"))
         folder.mkdir(parents=True, exist_ok=True)
         server = Server(hand_name, sets, folder, width, height, fps, noise, blur, look,
-                        http_port, fault, torque_off, seed, window, camera_nice)
+                        http_port, fault, torque_off, seed, window, camera_nice, delay,
+                        frame_log)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

@@ -50,7 +50,7 @@ def lay_board_square(model) -> float:
 class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
-                 camera_nice: int = 0):
+                 camera_nice: int = 0, delay: float = 0.0, frame_log: bool = False):
         import sys
 
         import mujoco
@@ -94,7 +94,8 @@ class Server:
         self.cam = Webcam(self.plant, g["camera"]["name"], width, height, fps, noise, blur,
                           groups, freeze_at=fault["freeze_at"], slow_at=fault["slow_at"],
                           slow_rate=fault["slow_rate"], seed=seed, window=window,
-                          nice=camera_nice)
+                          nice=camera_nice, delay=delay, stamp_frames=frame_log)
+        self.frame_log = frame_log
         try:
             self.cam.start()
         except RuntimeError as exc:
@@ -103,7 +104,8 @@ class Server:
         deadline = time.monotonic() + 20.0  # the pipeline's delay, from its first frames
         while len(self.cam.render_s) < 10 and time.monotonic() < deadline:
             time.sleep(0.05)
-        self.latency = float(np.median(self.cam.render_s[2:] or [0.05])) + TRANSPORT_S
+        render = float(np.median(self.cam.render_s[2:] or [0.05]))
+        self.latency = (delay if delay > 0 else render) + TRANSPORT_S
         desk = {d["id"]: d for d in g["desk"]}
         c = [np.mean(desk[i]["corners"], axis=0) for i in sorted(desk)]
         self.spacing = float(np.linalg.norm(c[1] - c[0]))
@@ -150,4 +152,6 @@ class Server:
     def close(self) -> None:
         self.stop.set()
         self.cam.close()
+        if self.frame_log:
+            self.cam.write_log(self.folder / "frames.csv")
         self.port.close()

@@ -32,6 +32,7 @@ import os
 import socket
 import threading
 import time
+from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import cv2
@@ -45,7 +46,7 @@ class Webcam:
                  noise: float, blur: float, geomgroup=None, quality: int = 90,
                  freeze_at: float = -1.0, slow_at: float = -1.0, slow_rate: float = 5.0,
                  seed: int = 0, nice: int = 0, window: int = 448,
-                 refresh_every: int = 0):
+                 refresh_every: int = 0, delay: float = 0.0, stamp_frames: bool = False):
         self.plant, self.camera = plant, camera
         self.width, self.height, self.rate = width, height, rate
         self.noise, self.blur, self.geomgroup, self.quality = noise, blur, geomgroup, quality
@@ -54,7 +55,10 @@ class Webcam:
         self.nice = nice
         self.window, self.refresh_every, self.windows = window, refresh_every, 0
         self.cond = threading.Condition()
-        self.frame: tuple[int, float, bytes] | None = None  # (index, capture time, jpeg)
+        self.frames: deque = deque(maxlen=8)  # finished (index, capture time, jpeg), oldest first
+        self.delay, self.stamp_frames = delay, stamp_frames
+        self.log: dict[int, list] = {}  # index -> [sim t, capture, ready, sent, late]
+        self.dropped = 0  # finished after their send time: never sent
         self.stop = threading.Event()
         self.ready = threading.Event()
         self.error: str | None = None
@@ -127,6 +131,7 @@ class Webcam:
                 else:
                     r.update_scene(self.plant.data, camera=i, scene_option=src.option)
                 t_cap = time.monotonic()  # the exposure: the state copied now
+                t_sim = float(self.plant.data.time)
             rgb = r.render()
             if region is None:
                 bg = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
@@ -136,14 +141,24 @@ class Webcam:
                 img[y0:y0 + h, x0:x0 + w] = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
                 self.windows += 1
             img = src.degrade(img)
+            if self.stamp_frames:
+                paint_index(img, k)
             ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
             self.render_s.append(time.perf_counter() - t_r)
             del self.render_s[:-1000]
             self.stamps.append(t_cap)
             del self.stamps[:-200]
-            with self.cond:
-                self.frame = (k, t_cap, jpg.tobytes())
-                self.cond.notify_all()
+            t_ready = time.monotonic()
+            late = self.delay > 0 and t_ready > t_cap + self.delay
+            self.log[k] = [t_sim, t_cap, t_ready, float("nan"), late]
+            if len(self.log) > 20000:
+                self.log.pop(next(iter(self.log)))
+            if late:  # past its send time: a webcam that misses a frame drops it
+                self.dropped += 1
+            else:
+                with self.cond:
+                    self.frames.append((k, t_cap, jpg.tobytes()))
+                    self.cond.notify_all()
             k += 1
             next_t += 1.0 / rate
             if time.monotonic() > next_t:  # the render took longer than a frame period
@@ -183,10 +198,25 @@ class Webcam:
         return len(recent) / window if recent else 0.0
 
     def next_frame(self, after: int, timeout: float = 1.0):
+        """The newest finished frame after index ``after`` whose send time (capture +
+        ``delay``) has come, waiting until it has (None after ``timeout`` without one):
+        every frame leaves ``delay`` after its exposure, as a webcam's fixed pipeline
+        delivers it, and a frame a newer one has overtaken is skipped, never queued."""
+        end = time.monotonic() + timeout
         with self.cond:
-            self.cond.wait_for(lambda: self.frame is not None and self.frame[0] > after
-                               or self.stop.is_set(), timeout)
-            return self.frame
+            while not self.stop.is_set():
+                now = time.monotonic()
+                new = [f for f in self.frames if f[0] > after]
+                due = [f for f in new if f[1] + self.delay <= now]
+                if due:
+                    return due[-1]
+                if now >= end:
+                    return None
+                wait = end - now
+                if new:
+                    wait = min(wait, new[0][1] + self.delay - now)
+                self.cond.wait(max(wait, 0.0))
+        return None
 
     # ---------------------------------------------------------------- http
     def serve(self, port: int = 0) -> int:
@@ -218,8 +248,12 @@ class Webcam:
                             f"Content-Length: {len(jpg)}\r\n"
                             f"X-Timestamp: {t_cap:.6f}\r\n\r\n".encode() + jpg + b"\r\n")
                         cam.sent += 1
-                        cam.ages.append(time.monotonic() - t_cap)
+                        t_sent = time.monotonic()
+                        cam.ages.append(t_sent - t_cap)
                         del cam.ages[:-2000]
+                        row = cam.log.get(last)
+                        if row is not None and row[3] != row[3]:  # the first client's
+                            row[3] = t_sent
                 except (BrokenPipeError, ConnectionResetError, OSError):
                     return
 
@@ -228,6 +262,16 @@ class Webcam:
         threading.Thread(target=self.httpd.serve_forever, name="webcam-http",
                          daemon=True).start()
         return self.httpd.server_address[1]
+
+    def write_log(self, path) -> None:
+        """frames.csv: per frame made, its simulated and monotonic capture time, when it
+        was ready (rendered, encoded) and sent (first client; blank: never), and whether it
+        was dropped as late."""
+        with open(path, "w") as f:
+            f.write("index,sim_t,t_capture,t_ready,t_sent,late\n")
+            for k, (t_sim, t_cap, t_ready, t_sent, late) in sorted(self.log.items()):
+                sent = "" if t_sent != t_sent else f"{t_sent:.6f}"
+                f.write(f"{k},{t_sim:.6f},{t_cap:.6f},{t_ready:.6f},{sent},{int(late)}\n")
 
     def close(self) -> None:
         self.stop.set()
@@ -239,3 +283,24 @@ class Webcam:
         if getattr(self, "httpd", None) is not None:
             self.httpd.shutdown()
             self.httpd.server_close()
+
+
+#: the frame index painted by ``stamp_frames``: bits, least significant first, as
+#: BLOCK px squares (white = 1) along the image's bottom-left edge (a diagnostic, like a
+#: webcam's timestamp overlay: ``read_index`` recovers it from a delivered frame)
+INDEX_BITS, BLOCK = 24, 16
+
+
+def paint_index(img: np.ndarray, k: int) -> None:
+    h = img.shape[0]
+    for b in range(INDEX_BITS):
+        img[h - BLOCK:h, b * BLOCK:(b + 1) * BLOCK] = 255 if (k >> b) & 1 else 0
+
+
+def read_index(img: np.ndarray) -> int:
+    h, q = img.shape[0], BLOCK // 4
+    k = 0
+    for b in range(INDEX_BITS):
+        block = img[h - BLOCK + q:h - q, b * BLOCK + q:(b + 1) * BLOCK - q]
+        k |= int(block.mean() > 127) << b
+    return k

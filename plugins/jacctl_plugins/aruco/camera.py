@@ -4,10 +4,10 @@ A :class:`CameraSource` is opened, grabbed from (``grab() -> (t, image)``, the c
 time in seconds and a BGR or grey ``uint8`` image) and closed; ``intrinsics`` is the
 OpenCV camera matrix and distortion ``(K, dist)`` for the images it delivers.
 
-* :class:`WebcamSource`: an OpenCV ``VideoCapture`` (device index or path), a requested
-  resolution and rate, capture timestamps, intrinsics from a file written by
-  ``jacctl calibrate camera`` (JSON, or OpenCV YAML with ``camera_matrix`` /
-  ``dist_coeffs``).
+* :class:`WebcamSource` (:mod:`.webcam`): an OpenCV ``VideoCapture`` (device index or
+  path), a requested resolution and rate, frames read as they arrive, capture timestamps,
+  intrinsics from a file written by ``jacctl calibrate camera`` (JSON, or OpenCV YAML
+  with ``camera_matrix`` / ``dist_coeffs``).
 * :class:`MujocoCameraSource`: renders a named camera of a MuJoCo hand's scene at the
   hand's current time (the sensor advances the hand), intrinsics from the camera's
   ``fovy``, optional webcam-like blur and noise. ``grab(region)`` renders only a
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -121,151 +120,6 @@ def fovy_intrinsics(fovy_deg: float, width: int, height: int) -> np.ndarray:
     """The camera matrix of a MuJoCo camera: f = (H/2)/tan(fovy/2), c = ((W-1)/2, (H-1)/2)."""
     f = (height / 2) / np.tan(np.deg2rad(fovy_deg) / 2)
     return np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
-
-
-# --- webcam ----------------------------------------------------------------------------
-
-def _quiet_opencv() -> None:
-    try:
-        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    except AttributeError:  # pragma: no cover
-        pass
-
-
-class WebcamSource(CameraSource):
-    """An OpenCV webcam (V4L2 / any VideoCapture backend) with timestamps and intrinsics.
-
-    device: an index ("0") or a path or URL ("/dev/video2", "rtsp://..."), or a video
-        file for replays. width, height, rate: requested format (the driver may refuse;
-        the delivered size is checked against the intrinsics).
-    intrinsics_file: written by ``jacctl calibrate camera``; "" = a rough guess
-        (f = width, no distortion), good enough for calibration only.
-    Timestamps (:meth:`capture_time`): the driver's buffer time where it is on
-    ``time.monotonic()`` (V4L2), a file's position mapped onto it, else the time
-    ``grab()`` returned minus ``delay`` (an estimated exposure-to-grab latency, s).
-    """
-
-    def __init__(self, device: str | int = 0, width: int = 1280, height: int = 720,
-                 rate: float = 30.0, intrinsics_file: str = "", gray: bool = False,
-                 delay: float = 0.0):
-        self.device, self.width, self.height, self.rate = device, width, height, rate
-        self.intrinsics_file, self.gray, self.delay = intrinsics_file, gray, delay
-        self.stamp, self.ages = "", []  # timestamp source of the last frame; grab - capture
-        self.cap = None
-        self._K = self._dist = None
-        self._offset = None
-        self._last_t = -np.inf
-
-    def _device(self):
-        d = self.device
-        if isinstance(d, int) or (isinstance(d, str) and d.strip().isdigit()):
-            return int(d)
-        return str(d)
-
-    def check_present(self) -> None:
-        """Raise a one-line JacctlError if the device node does not exist (cheap, no open)."""
-        dev = self._device()
-        if isinstance(dev, int) and os.name == "posix" and Path("/dev").exists() \
-                and not Path(f"/dev/video{dev}").exists():
-            raise JacctlError(f"no camera attached: /dev/video{dev} does not exist "
-                              f"(set sensor.device to a camera index or path)")
-        if isinstance(dev, str) and dev.startswith("/dev/") and not Path(dev).exists():
-            raise JacctlError(f"no camera attached: {dev} does not exist")
-
-    def open(self) -> None:
-        self.check_present()
-        dev = self._device()
-        _quiet_opencv()
-        if _is_stream(dev):  # a stream that stalls must fail a grab, not block it for 30 s
-            cap = cv2.VideoCapture(dev, cv2.CAP_FFMPEG, [
-                cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(STREAM_OPEN_TIMEOUT_S * 1e3),
-                cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(STREAM_READ_TIMEOUT_S * 1e3)])
-        else:
-            cap = cv2.VideoCapture(dev)
-        if not cap.isOpened():
-            raise JacctlError(f"no camera attached: cannot open camera {self.device!r}")
-        if isinstance(dev, int) or dev.startswith("/dev/"):
-            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
-            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.height)
-            cap.set(cv2.CAP_PROP_FPS, self.rate)
-            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
-        ok, frame = cap.read()
-        if not ok or frame is None:
-            cap.release()
-            raise JacctlError(f"camera {self.device!r} opened but delivers no frames")
-        self.cap = cap
-        h, w = frame.shape[:2]
-        self.size = (w, h)
-        if self.intrinsics_file:
-            K, dist, size = load_intrinsics(self.intrinsics_file)
-            self._K, self._dist = scale_intrinsics(K, size, (w, h)), dist
-        else:
-            self._K = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1.0]])
-            self._dist = np.zeros(5)
-
-    def grab(self, region=None) -> tuple[float, np.ndarray]:
-        if self.cap is None:
-            raise JacctlError("the webcam is not open")
-        if not self.cap.grab():
-            raise JacctlError(f"camera {self.device!r} stopped delivering frames")
-        now = time.monotonic()
-        ok, frame = self.cap.retrieve()
-        if not ok:
-            raise JacctlError(f"camera {self.device!r} stopped delivering frames")
-        t, self.stamp = self.capture_time(now, self.cap.get(cv2.CAP_PROP_POS_MSEC))
-        self.ages.append(now - t)
-        del self.ages[:-1000]
-        self._last_t = t
-        if self.gray and frame.ndim == 3:
-            frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        return t, frame
-
-    def capture_time(self, now: float, ms: float) -> tuple[float, str]:
-        """The capture time of a frame grabbed at monotonic time ``now`` whose driver
-        timestamp is ``ms`` (``CAP_PROP_POS_MSEC``), and where it came from:
-
-        * "driver": a live device whose timestamp is on the monotonic clock (V4L2 buffer
-          timestamps are ``CLOCK_MONOTONIC``, taken at the start of the frame's transfer):
-          used as is;
-        * a network stream (``http://...``, an IP camera): its position is the demuxer's
-          guess from an assumed frame rate (FFmpeg's MJPEG: 25 fps), not a clock, so it
-          is never used: "grab";
-        * "file": a video file's position, mapped onto the clock at the first frame;
-        * "grab": no usable timestamp: the grab time minus ``delay`` (the estimated
-          exposure-to-grab latency, ``sensor.latency``).
-        """
-        dev = self._device()
-        live = isinstance(dev, int) or dev.startswith("/dev/") or _is_stream(dev)
-        if ms and ms > 0:
-            if live and 0 <= now - ms / 1e3 < 1.0 and ms / 1e3 > self._last_t:
-                return ms / 1e3, "driver"
-            if not live:
-                if self._offset is None:
-                    self._offset = now - ms / 1e3
-                tc = self._offset + ms / 1e3
-                if tc > self._last_t and abs(tc - now) < 1.0:
-                    return tc, "file"
-        return max(now - self.delay, np.nextafter(self._last_t, np.inf)), "grab"
-
-    @property
-    def intrinsics(self):
-        return self._K, self._dist
-
-    def close(self) -> None:
-        if self.cap is not None:
-            self.cap.release()
-            self.cap = None
-
-
-#: a network stream's open and read timeouts (s): OpenCV's FFmpeg backend waits 30 s by
-#: default, so a camera that froze held the loop that long before its stale check ran
-STREAM_OPEN_TIMEOUT_S = 10.0
-STREAM_READ_TIMEOUT_S = 1.0
-
-
-def _is_stream(dev) -> bool:
-    """A network stream's URL (an IP camera, or ``jacctl serve``'s webcam)."""
-    return isinstance(dev, str) and "://" in dev
 
 
 # --- MuJoCo ----------------------------------------------------------------------------
@@ -396,3 +250,6 @@ class MujocoCameraSource(CameraSource):
             if r is not None:
                 r.close()
         self.renderer = self.crop_renderer = None
+
+
+from .webcam import STREAM_OPEN_TIMEOUT_S, STREAM_READ_TIMEOUT_S, WebcamSource  # noqa: E402,F401

@@ -1,0 +1,99 @@
+"""How old the virtual webcam's frames really are, against what the run stamps them with.
+
+Starts ``jacctl serve --frame-log`` (each frame's index painted into its bottom-left edge;
+the server's frames.csv has its capture time on the monotonic clock, which both processes
+share), then runs ``jacctl run --hand orca <connect> ...`` in this process with the webcam
+source's ``grab`` wrapped to read the index back from each frame it returns. Per frame the
+run used: the true age when the loop got it (return - capture), the age the loop believes
+(return - the source's stamp) and the stamp's error (stamp - capture).
+
+    python bench/serve_ages.py --out /tmp/ages [--serve "--fps 8"] -- --task circle --duration 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--serve", default="", help="options for jacctl serve")
+    ap.add_argument("run", nargs="*", help="options for jacctl run (after --)")
+    a = ap.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    folder = out / "serve"
+    serve = subprocess.Popen(
+        [sys.executable, "-m", "jacctl.cli", "serve", "--frame-log", "--folder", str(folder),
+         *shlex.split(a.serve)], stdout=subprocess.PIPE, stderr=open(out / "serve.log", "w"),
+        text=True)
+    line = serve.stdout.readline()
+    if not line.startswith("connect: "):
+        sys.exit(f"serve printed {line!r}")
+    opts = line.removeprefix("connect: ").split()
+
+    from jacctl_plugins.aruco import webcam as camera
+    from jacctl_serve.webcam import read_index
+
+    got: list[tuple[int, float, float]] = []  # (index, stamp, returned)
+    grab = camera.WebcamSource.grab
+
+    def wrapped(self, region=None):
+        t, img = grab(self, region)
+        got.append((read_index(img), t, time.monotonic()))
+        return t, img
+
+    camera.WebcamSource.grab = wrapped
+    from jacctl.cli import main as jacctl
+
+    try:
+        jacctl(["run", "--hand", "orca", *opts, "--out", str(out / "run"), "--overwrite",
+                "--quiet", *a.run])
+    except SystemExit:
+        pass
+    finally:
+        serve.terminate()
+        serve.wait(60)
+    with open(folder / "frames.csv") as f:
+        frames = {int(r["index"]): r for r in csv.DictReader(f)}
+    rows = [(k, t, r, float(frames[k]["t_capture"])) for k, t, r in got if k in frames]
+    true = np.array([r - c for _, _, r, c in rows]) * 1e3
+    told = np.array([r - t for _, t, r, _ in rows]) * 1e3
+    err = np.array([t - c for _, t, _, c in rows]) * 1e3
+    made = len(frames)
+    late = sum(int(r["late"]) for r in frames.values())
+    used = [k for k, *_ in rows]
+    def pct(x):
+        return {p: round(float(np.percentile(x, p)), 1) for p in (5, 50, 95, 100)}
+
+    res = dict(frames_made=made, dropped_late=late, frames_returned=len(got),
+               matched=len(rows), skipped=int(np.sum(np.clip(np.diff(used) - 1, 0, None)))
+               if len(used) > 1 else 0,
+               true_age_ms=pct(true), stamped_age_ms=pct(told), stamp_error_ms=pct(err),
+               stamp_error_sd_ms=round(float(err.std()), 1))
+    s = out / "run" / "summary.json"
+    if s.exists():
+        sm = json.loads(s.read_text())
+        res.update(status=sm["status"], reason=sm.get("reason"),
+                   mean_xy_mm=sm.get("metrics", {}).get("mean_xy_mm"),
+                   loop=sm.get("sensor_stats", {}).get("loop_period_s"),
+                   age=sm.get("sensor_stats", {}).get("age_median_s"))
+    with open(out / "ages.csv", "w") as f:
+        f.write("index,t_capture,t_stamp,t_returned\n")
+        for k, t, r, c in rows:
+            f.write(f"{k},{c:.6f},{t:.6f},{r:.6f}\n")
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
