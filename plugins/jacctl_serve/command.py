@@ -85,10 +85,11 @@ def _status(server, t0) -> str:
 @click.option("--window", default=448, show_default=True,
               help="render only this square around the pen marker each frame, pasted into "
                    "the first full frame (0 = every frame in full)")
-@click.option("--camera-nice", default=5, show_default=True,
-              help="niceness of the render thread (Linux): higher leaves more CPU to the bus "
-                   "and physics, and gives the camera less")
-@click.option("--delay", default=0.0, show_default=True,
+@click.option("--camera-nice", default=-2, show_default=True,
+              help="niceness of the render thread (Linux; below 0 needs root, else it stays "
+                   "at 0): below the bus and physics (-5), above the run beside it, so that "
+                   "frames are ready within --delay as a webcam's own hardware makes them")
+@click.option("--delay", default=0.15, show_default=True,
               help="the webcam's exposure-to-send delay (s): each frame leaves this long "
                    "after its exposure, one that is not ready by then is dropped; 0 = each "
                    "as soon as it is encoded")

@@ -18,7 +18,7 @@ from .webcam import Webcam
 
 #: the plugins `jacctl run` uses by default, whose gains the connect line carries
 #: JPEG over loopback and FFmpeg's decode, added to the render time for sensor.latency (s)
-TRANSPORT_S = 0.005
+TRANSPORT_S = 0.010
 DEFAULT_PLUGINS = {"estimator": ("rls",), "controller": ("damped-pinv",)}
 
 

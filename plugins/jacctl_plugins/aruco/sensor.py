@@ -11,8 +11,10 @@ measurement has been accepted for ``coast_s``.
 Rendered frames (``source = "mujoco"``): once the paper frame is frozen only a crop
 around the pen marker's predicted position is rendered (``render = "crop"``, the full
 camera's pixel geometry, see :meth:`MujocoCameraSource.render`); a frame whose crop
-does not show the whole marker is rendered in full. Timing (:class:`FrameClock`): the
-camera exposes at ``camera_rate``, a frame arrives ``latency`` + U[0, ``jitter``] s
+does not show the whole marker is rendered in full. A webcam frame is searched in the
+same crop first, and in full only where the crop does not show the marker. Timing
+(:class:`FrameClock`): the camera exposes at ``camera_rate``, a frame arrives
+``latency`` + U[0, ``jitter``] s
 after its capture, and the loop, at most ``rate`` times a second, takes the newest
 frame that has arrived (waiting for one if none is new). Only delivered frames are
 rendered, each at its capture time; delivery happens later on the simulation clock.
@@ -92,10 +94,11 @@ class ArucoSensor(Sensor):
                                     "gives no timestamp", "[0, 10]")
         jitter: float = param(0.0, "simulated random extra delay per frame, uniform in "
                                    "[0, jitter] (s, seeded)", "[0, 10]")
-        render: str = param("crop", "rendered frames: crops around the pen marker once the "
-                                    "paper frame is frozen, or every frame in full",
+        render: str = param("crop", "crops around the pen marker once the paper frame is "
+                                    "frozen (rendered; a webcam frame searched there first), "
+                                    "or every frame in full",
                             choices=("crop", "full"))
-        crop_size: int = param(256, "side of a rendered crop (px)", "[64, 2048]")
+        crop_size: int = param(256, "side of a crop (px)", "[64, 2048]")
         intrinsics: str = param("", "webcam intrinsics file from `jacctl calibrate camera`")
         noise: float = param(3.0, "simulated pixel noise, std (grey levels)", "[0, 100]")
         blur: float = param(0.7, "simulated optical blur, Gaussian sigma (px)", "[0, 10]")
@@ -277,7 +280,21 @@ class ArucoSensor(Sensor):
             return self._read_sim()
         t, img = self.source.grab()
         tt = self.hand.true_tip() if self.hand is not None else None
-        m = self.process(t, img, None if tt is None else np.array(tt, float))
+        truth = None if tt is None else np.array(tt, float)
+        region = self._crop_region(t)  # detect in a crop around the pen marker first
+        m = None
+        if region is not None and img.shape[1] == self.config.width \
+                and img.shape[0] == self.config.height:
+            x0, y0, w, h = region
+            t_start = time.perf_counter()
+            z, dets, pose = self.measure(img[y0:y0 + h, x0:x0 + w], (x0, y0))
+            if z is not None and _inside(dets.get(self.layout.pen_id), region,
+                                         self.config.width, self.config.height):
+                self.counts["crops"] += 1
+                m = self._finish(t, z, dets, pose, truth, img, t_start)
+        if m is None:
+            self.counts["full_frames"] += 1
+            m = self.process(t, img, truth)
         self.ages.append(self.source.ages[-1] if self.source.ages else 0.0)
         return m
 
@@ -303,7 +320,8 @@ class ArucoSensor(Sensor):
 
     def _crop_region(self, t: float) -> tuple[int, int, int, int] | None:
         """The crop around the pen marker's predicted centre at time ``t`` (constant pixel
-        velocity from the last two sightings), or None for a full frame."""
+        velocity from the last two sightings), or None for a full frame: what is rendered
+        of a scene, and where a webcam frame is searched first."""
         c, W, H = self.config, self.config.width, self.config.height
         n = c.crop_size
         if c.render != "crop" or not self.paper.ready or not self.pen_track or n >= min(W, H):
