@@ -63,9 +63,10 @@ def test_circle_through_the_pty_and_the_stream(tmp_path):
     assert st["pen_seen"] >= 0.9 * st["frames"]
     o = s["orca"]
     assert o["command_to_motion_fit"] >= 0.8 and 0 < o["command_to_motion_lag_ms"] < 200
-    # the tracking error through the virtual hand is reported, not bounded: on this 2-core
-    # machine the same run completed at 1.1 mm and at 3.3 mm (frame ages 33-380 ms stamped
-    # as one latency; issue 21 leaves the accuracy open), so a bound here only flaked
+    # the tracking error through the virtual hand is reported, not bounded: with frames
+    # stamped at arrival and paced (issue 21), 60 s circles completed at 0.53-0.73 mm here,
+    # but 20 s ones at 1.8 mm and once diverged, and one run aborted when the machine
+    # (load 9) stalled the run process for 4.5 s: not yet 3 passes in a row under load
     assert s["metrics"]["mean_xy_mm"] >= 0.0
 
 

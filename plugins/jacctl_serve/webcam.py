@@ -2,16 +2,22 @@
 MJPEG stream over HTTP (``multipart/x-mixed-replace``, what IP cameras serve and what
 OpenCV's ``VideoCapture`` opens from a URL through FFmpeg).
 
-The render thread owns the GL context and may run at a higher ``nice`` than the rest (it
-and the rasteriser threads Mesa starts from it: the bus answers first, the camera slows).
-Every ``1 / rate`` s of wall time it copies the scene under the plant's lock
-(``update_scene``, ~1 ms: the exposure, stamped on the monotonic clock), renders and
-degrades it outside the lock (blur, noise: the sensor's webcam-like defaults), encodes a
-JPEG and hands it to every connected client. A client that is slow to read gets the newest
-frame next (frames in between are skipped, as a webcam driver with one buffer does), and
-the socket's send buffer is kept small so frames do not queue in the kernel. Each part
-carries its capture time in an ``X-Timestamp`` header (FFmpeg ignores it;
-:attr:`Webcam.ages` records capture-to-sent).
+The render thread owns the GL context and runs at its own ``nice`` (below the bus and the
+physics, above the run beside it: a webcam's frames are made by its own hardware, and
+on a shared machine a starved renderer makes frames late). Every ``1 / rate`` s of wall
+time it copies the scene under the plant's lock (``update_scene``, ~1 ms: the exposure,
+stamped on the monotonic clock), renders and degrades it outside the lock (blur, noise:
+the sensor's webcam-like defaults) and encodes a JPEG. Each frame is sent ``delay`` s
+after its exposure, as a webcam's fixed pipeline delivers it (the delay the connect line
+declares in ``sensor.latency``, with the transport); one not ready by then is dropped
+(``dropped``), not sent late: a late frame would carry a wrong age, which nothing
+downstream can tell. A client that is slow to read gets the newest due frame next
+(frames in between are skipped, never queued), and the socket's send buffer is kept
+small. Each part carries its capture time in an ``X-Timestamp`` header (FFmpeg ignores
+it; :attr:`Webcam.ages` records capture-to-sent). ``stamp_frames`` (``serve
+--frame-log``) paints each frame's index into its bottom-left edge and :meth:`write_log`
+writes what happened to each frame, so a client can measure true ages
+(``bench/serve_ages.py``).
 
 Window (``window`` > 0, the default 448 px): rendering is the cost (llvmpipe, ~50 ms for a
 640x480 frame of the collision-mesh hand on one free core, several times that on a loaded
