@@ -107,16 +107,18 @@ def test_guard_rate_limit_range_and_grip_box():
     np.testing.assert_allclose(out, [0.1, -0.2, 0.3])  # the grip box around q_grip = 0
 
 
-@pytest.mark.parametrize("period, age, kp, ki", [
-    (0.02, 0.0, 10.0, 4.0),           # 50 Hz, no latency: the configured gains
-    (1 / 15, 1 / 15, 3.0, 4.0),       # 15 Hz, one frame late: Kp = 0.4 / 0.133
-    (1 / 15, 2 / 15, 2.0, 1.8),       # two frames late: Ki limited to 0.45 Kp^2
+@pytest.mark.parametrize("period, age, plant, kp, ki", [
+    (0.02, 0.0, 0.0, 10.0, 4.0),       # 50 Hz, no latency: the configured gains
+    (1 / 15, 1 / 15, 0.0, 10.0, 4.0),  # 15 Hz, one frame late: 1.6 / 0.133 > 10
+    (1 / 15, 2 / 15, 0.0, 8.0, 4.0),   # two frames late: Kp = 1.6 / 0.2
+    (0.02, 0.0, 0.3, 5.0, 4.0),        # joints lagging 0.3 s (soft orca-sim): T 0.32 s
+    (0.5, 0.5, 0.0, 1.6, 1.152),       # T = 1 s: Ki limited to 0.45 Kp^2
 ])
-def test_gains_fall_with_the_measured_loop_delay(period, age, kp, ki, J):
+def test_gains_fall_with_the_measured_loop_delay(period, age, plant, kp, ki, J):
     from jacctl import Timing
 
     c = DampedPinvController(DampedPinvController.Config(kp=10.0, ki=4.0))
-    c.set_timing(Timing(period=period, age=age, age_p95=age))
+    c.set_timing(Timing(period=period, age=age, age_p95=age, plant=plant))
     c.reset(info(), np.zeros(6))
     assert (c.kp, c.ki) == (pytest.approx(kp), pytest.approx(ki))
     # and the law uses them: a unit error with no integral yet moves v by Kp' (+ Ki' dt e)

@@ -23,17 +23,25 @@ dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
 integration into the absolute command (the joint range is the loop's limit).
 
 Gains and delay: a measurement shows a command's effect one loop delay
-T = period + age after it was sent (both measured by the loop from timestamps,
-:class:`jacctl.Timing`). An integrating plant behind a delay T under proportional
-gain Kp keeps a phase margin of 90 deg - Kp T rad, and the integral costs another
-atan(Ki / Kp^2) at crossover, so the path law runs with::
+T = period + age + the joints' lag after it was sent (all measured by the loop:
+:class:`jacctl.Timing`). The path law runs with::
 
     Kp' = min(Kp, kp_delay / T),   Ki' = min(Ki, ki_phase Kp'^2)
 
-(Kd and the feedforward are not scaled). With the defaults (kp_delay 0.4 rad,
-ki_phase 0.45: 23 + 24 deg of the margin at most) a 50 Hz loop with no latency
-(T = 20 ms) keeps Kp 10, Ki 4; a 15 Hz loop a frame late (T = 133 ms) runs at
-Kp 3, Ki 4; two frames late (T = 200 ms), at Kp 2, Ki 1.8.
+(Kd and the feedforward are not scaled). An integrating plant behind a pure delay T acted
+on directly keeps a phase margin of 90 deg - Kp T rad, which would allow Kp T of about
+0.4 rad; but the loop acts on the tip it *predicts* now from the measurement and the
+commands sent since (``run.predict``, a Smith predictor through the learned J and the
+measured plant), so the delay costs margin only through the prediction's error, and
+``kp_delay`` is 1.6 rad, measured (issue 19): 0.4, the no-prediction margin, left a soft
+orca-sim (``hand.actuator=asset``, joints lagging 0.31 s) at 1.15 mm mean xy and the
+XC330 profile at 0.97 mm, where 1.2-1.6 give 0.21-0.34 and 0.22-0.34; the stiff hands
+behind a 15 Hz camera one and two frames late were the same or better (Shadow 0.147 ->
+0.124 mm two frames late at 100 um, Wuji 0.126 -> 0.13 one frame late). With the
+defaults (Kp 10, Ki 4) a 50 Hz loop with no latency on stiff servos keeps Kp 10; a 15 Hz
+loop a frame late (T = 133 ms) runs at Kp 10 too; joints lagging 0.31 s behind a 50 Hz
+loop (T = 0.33 s), at Kp 4.8, Ki 4. With ``run.predict=false`` these gains are beyond the
+unpredicted loop's margin: set ``kp_delay`` 0.4 there.
 
 ``q`` in the posture term is the last *command* by default (everything lives in
 command space, and soft servos under grip load sit away from their targets);
@@ -73,8 +81,9 @@ class DampedPinvController(Controller):
         smoothing: float = param(0.2, "low-pass weight of the previous increment", "[0, 1)")
         posture: str = param("command", "joint vector q in the posture term",
                              choices=("command", "measured"))
-        kp_delay: float = param(0.4, "largest Kp x loop delay (rad): beyond it Kp falls as "
-                                "1/delay; 0 = never scale", "[0, 3]")
+        kp_delay: float = param(1.6, "largest Kp x loop delay (rad): beyond it Kp falls as "
+                                "1/delay (1.6 for the predicted loop; 0.4 without "
+                                "run.predict); 0 = never scale", "[0, 3]")
         ki_phase: float = param(0.45, "largest Ki / Kp^2 once Kp is scaled (tan of the "
                                 "integral's phase lag at crossover)", "(0, inf)")
 
