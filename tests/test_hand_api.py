@@ -188,6 +188,20 @@ def test_hand_axes_and_the_deprecated_hand_task(caplog):
     assert jacctl.Hand.recommended(None) == {}
 
 
+@pytest.mark.parametrize("hand", ["wuji", "shadow"])
+def test_on_paper_the_axes_default_to_the_plane(hand):
+    """An empty hand.axes is the surface's: xy on paper (the sheet holds the height, as in
+    the paper), xyz in the air; an explicit one wins on either."""
+    pytest.importorskip("aiowuji" if hand == "wuji" else "gymnasium_robotics")
+    pm = jacctl.PluginManager()
+
+    def axes(**cfg):
+        return pm.build("hand", hand, cfg).open(np.random.default_rng(0)).task_axes
+
+    assert axes() == "xyz" and axes(surface="paper") == "xy"
+    assert axes(surface="paper", axes="xyz") == "xyz" and axes(axes="xy") == "xy"
+
+
 def test_render_grasp_draws_two_views(tmp_path):
     pytest.importorskip("aiowuji")
     import cv2

@@ -2,6 +2,11 @@
 
 ``hand.task`` collided with the ``task`` plugin kind; it is accepted for one release
 with a one-line note (on the ``jacctl`` logger, stderr by default) and goes in the next.
+
+An empty ``hand.axes`` (the MuJoCo hands' default) is the surface's: ``xy`` on paper, as
+the paper wrote there ("we do not control the z-height": the sheet holds it, and a
+fingers-only Shadow controlling the height against the sheet lost the pen, issue 20),
+else ``xyz``.
 """
 
 from __future__ import annotations
@@ -26,9 +31,12 @@ def note_task(old: str, new: str) -> None:
 
 def axes_of(config, default: str = "", note: bool = True) -> str:
     """``config.axes``, or ``config.task`` (with the note, unless ``note`` is False) when
-    the old name was used."""
+    the old name was used; when neither is set, ``default``, else the surface's
+    (``xy`` on paper, else ``xyz``)."""
     if config.task:
         if note:
             note_task("hand.task", f"hand.axes={config.task}")
         return config.task
-    return config.axes or default
+    if config.axes or default:
+        return config.axes or default
+    return "xy" if getattr(config, "surface", "air") == "paper" else "xyz"

@@ -19,7 +19,9 @@ from .actuators import PROFILE_NAMES
 class MujocoHandConfig:
     """Fields every MuJoCo hand has; a hand's ``Config`` subclasses this and adds its own."""
 
-    axes: str = param("xyz", "task axes the pen tip is controlled in", choices=("xy", "xyz"))
+    axes: str = param("", "task axes the pen tip is controlled in; empty = xy on paper "
+                      "(the sheet holds the height, as in the paper), else xyz",
+                      choices=("", "xy", "xyz"))
     task: str = deprecated_task()
     grasp: str = param("", "grasp file (JSON); empty = the packaged grasp")
     max_rate: float = param(0.5, "per-joint command rate limit (rad/s)", "(0, 10]")
