@@ -54,7 +54,9 @@ def main() -> None:
         return t, img
 
     camera.WebcamSource.grab = wrapped
-    from jacctl.cli import main as jacctl
+    from importlib.metadata import entry_points
+
+    jacctl = entry_points(group="console_scripts")["jacctl"].load()  # the installed command
 
     try:
         jacctl(["run", "--hand", "orca", *opts, "--out", str(out / "run"), "--overwrite",

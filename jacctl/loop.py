@@ -5,7 +5,7 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     m = sensor.read()                          # blocks; m.t is the capture time
     x_e = m.raw if given else m.x              # J and the noise are learned from x_e
     age = now() - m.t                          # how old the measurement is
-    if tracking and |x_e - x_prev - J dq| > 10 recent medians:  # an outlier (never 2 in a row)
+    if estimating and |x_e - x_prev - J dq| > 10 recent medians:  # an outlier (never 2 in a row)
         x_e, x = x_prev + J dq                 # not data; control on the prediction
     q, qdot = hand.read()
     t_a, x_a = the capture ~run.pair_s before m.t # the pair's start (at least the previous)
@@ -117,8 +117,8 @@ class RunConfig:
                           "capture with the one about this much older (at least the previous "
                           "one); -1 = the measured loop delay (period + age), 0 = consecutive "
                           "captures", "[-1, 2]")
-    outlier_gate: float = param(10.0, "while tracking, a frame further than this many recent "
-                                "medians from where the last frame and the commands since put "
+    outlier_gate: float = param(10.0, "from the excitation on, a frame further than this many "
+                                "recent medians from where the last frame and the commands since put "
                                 "it is replaced by that prediction (never two in a row; "
                                 "a disagreement that lasts is accepted until frames agree "
                                 "again); 0 = off",
@@ -354,7 +354,7 @@ class Loop:
             outlier = False
             busy = stage.busy(m.t - t_start if tracking else None)  # the arm is moving
             # where the last frame and the commands since put the tip
-            if tracking and pair_ok and not busy:
+            if estimating and pair_ok and not busy:
                 asked = est.J @ history.moved(prev_t, m.t)
                 if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction

@@ -197,9 +197,7 @@ def _tracked_error(outliers: float, outlier_gate: float = 10.0):
             err.append(np.linalg.norm(s.x_true - s.x_ref))
 
     est = RLSEstimator(RLSEstimator.Config(p_init=3e-3, p_floor=3e-4))  # J ~ 0.05 m/rad
-    # the absolute damping this was measured with: the excitation's outliers are not gated
-    # and corrupt J there, which the relative default (eps_rel 0.01) lets act at once
-    ctl = DampedPinvController(DampedPinvController.Config(eps=0.004))
+    ctl = DampedPinvController()  # the gate works from the excitation on: no pinned damping
     out = Loop(PlantHand(J), sensor, est, ctl, CircleTask(), run, on_step=on_step).run()
     return float(np.mean(err)), out
 
