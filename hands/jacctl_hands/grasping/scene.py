@@ -138,6 +138,10 @@ class GraspScene:
         coll = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
         weld = m.body_weldid[m.geom_bodyid]   # a fingertip's jointless children count too
         self.finger_geoms = [np.flatnonzero(coll & (weld == b)) for b in self.finger_bodies]
+        # geom -> which fingers it belongs to (ngeom x fingers), for touching()
+        self._finger_of = np.zeros((m.ngeom, len(self.finger_geoms)), bool)
+        for k, g in enumerate(self.finger_geoms):
+            self._finger_of[g, k] = True
 
     def data(self, qpos=None, ctrl=None) -> mujoco.MjData:
         d = mujoco.MjData(self.m)
@@ -153,14 +157,10 @@ class GraspScene:
 
     def touching(self, d) -> list[bool]:
         """For the thumb and each finger: does one of its geoms touch the pen?"""
-        touch = set()
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if g1 == self.pen_geom:
-                touch.add(g2)
-            elif g2 == self.pen_geom:
-                touch.add(g1)
-        return [bool(touch.intersection(g.tolist())) for g in self.finger_geoms]
+        g = d.contact.geom[: d.ncon]          # (ncon, 2), read as arrays: the validation
+        other = np.concatenate([g[g[:, 0] == self.pen_geom, 1],   # asks this every 20 ms
+                                g[g[:, 1] == self.pen_geom, 0]])
+        return self._finger_of[other].any(axis=0).tolist()
 
     def held(self, d) -> bool:
         return all(self.touching(d))
