@@ -10,9 +10,11 @@ vertical (tip down), the fingers horizontal along world +x, the tip above the de
 
 from __future__ import annotations
 
+import copy
+import functools
+
 import mujoco
 import numpy as np
-from scipy.optimize import least_squares
 
 from ..grasping.settle import writing_rotation
 from ..rotations import quat_from_mat
@@ -34,6 +36,16 @@ def joint(m, n):
 
 
 def ik_grip(pen_radius=0.007, seed=0, n_starts=6):
+    """The tripod fit (see the module doc) as a fresh dict; the fit is deterministic, so a
+    process fits each (pen radius, seed, starts) once: the fingers-only search makes the
+    grasp of three squeezes from the same fit."""
+    return copy.deepcopy(_ik_grip(float(pen_radius), seed, n_starts))
+
+
+@functools.lru_cache(maxsize=8)
+def _ik_grip(pen_radius, seed, n_starts):
+    from scipy.optimize import least_squares  # here, as in grasping.tripod
+
     spec = build_spec(data_json={}, scene=dict(mount_pos=[0, 0, 0],
                                                 mount_quat=[1, 0, 0, 0]))
     m = spec.compile()
@@ -44,12 +56,18 @@ def ik_grip(pen_radius=0.007, seed=0, n_starts=6):
     pb = m.body("robot0:palm").id
     qmid = (lo + hi) / 2
 
+    # the addresses and finger points looked up once (the fit evaluates fk ~3600 times)
+    adr = [int(joint(m, n).qposadr[0]) for n in IK_JOINTS]
+    ff0, mf0 = int(joint(m, "FFJ0").qposadr[0]), int(joint(m, "MFJ0").qposadr[0])
+    tips = [(k, m.body(b).id, np.array(pl), np.array(pad), r)
+            for k, (b, pl, pad, r) in FINGERS.items()]
+
     def setq(q):
         d.qpos[:] = 0
-        for n, v in zip(IK_JOINTS, q):
-            d.qpos[joint(m, n).qposadr[0]] = v
-        d.qpos[joint(m, "FFJ0").qposadr[0]] = q[2] * COUPLE
-        d.qpos[joint(m, "MFJ0").qposadr[0]] = q[5] * COUPLE
+        for a, v in zip(adr, q):
+            d.qpos[a] = v
+        d.qpos[ff0] = q[2] * COUPLE
+        d.qpos[mf0] = q[5] * COUPLE
         d.qpos[-7:] = [0, 0, 0.5, 1, 0, 0, 0]
         mujoco.mj_kinematics(m, d)
 
@@ -57,11 +75,9 @@ def ik_grip(pen_radius=0.007, seed=0, n_starts=6):
         setq(q)
         Rp, pp = d.xmat[pb].reshape(3, 3), d.xpos[pb]
         out = {}
-        for k, (b, pl, pad, r) in FINGERS.items():
-            bi = m.body(b).id
+        for k, bi, pl, pad, r in tips:
             Rb = d.xmat[bi].reshape(3, 3)
-            out[k] = (Rp.T @ (d.xpos[bi] + Rb @ np.array(pl) - pp),
-                      Rp.T @ Rb @ np.array(pad), r)
+            out[k] = (Rp.T @ (d.xpos[bi] + Rb @ pl - pp), Rp.T @ Rb @ pad, r)
         return out
 
     def unpack(x):
