@@ -11,6 +11,15 @@ import mujoco
 import numpy as np
 
 
+def cross3(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences in the same order
+    (so the same bits), without its general-axis machinery (~10x quicker; the tripod fit
+    places the pen this way some 10^4 times)."""
+    a0, a1, a2 = (float(v) for v in a)
+    b0, b1, b2 = (float(v) for v in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def quat_from_mat(R) -> np.ndarray:
     """Quaternion of the rotation matrix ``R`` (3x3, or its 9 entries row by row)."""
     q = np.zeros(4)

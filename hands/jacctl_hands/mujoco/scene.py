@@ -106,14 +106,14 @@ def add_keyframe(spec: mujoco.MjSpec, keyframe) -> None:
 def pen_free_qpos(center, axis_tip) -> np.ndarray:
     """Free-joint qpos (position, quaternion) of a pen centred at ``center`` whose local
     -z (the tip direction) is ``axis_tip``."""
-    from ..rotations import quat_from_mat
+    from ..rotations import cross3, quat_from_mat
 
     z = -np.asarray(axis_tip, float) / np.linalg.norm(axis_tip)
-    x = np.cross([0.0, 1.0, 0.0], z)
+    x = cross3([0.0, 1.0, 0.0], z)
     if np.linalg.norm(x) < 1e-6:
-        x = np.cross([1.0, 0.0, 0.0], z)
+        x = cross3([1.0, 0.0, 0.0], z)
     x /= np.linalg.norm(x)
-    return np.concatenate([center, quat_from_mat(np.stack([x, np.cross(z, x), z], 1))])
+    return np.concatenate([center, quat_from_mat(np.stack([x, cross3(z, x), z], 1))])
 
 
 def add_paper(spec: mujoco.MjSpec, tip, stiffness: float = 30.0, friction: float = 0.1) -> None:
