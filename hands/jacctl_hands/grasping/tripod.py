@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from scipy.optimize import least_squares
 
 from jacctl import JacctlError
 
@@ -41,6 +40,8 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
               finger_gap: float = 0.018, order: bool = False):
     """Joint angles, grip point and pen axis of a tripod (see the module doc); ``order``:
     the fingers' pads along the pen in the order of their first joints (no crossing)."""
+    from scipy.optimize import least_squares  # here: importing it costs each `jacctl grasp` 0.7 s
+
     sc = dict(scene or {}, mount_pos=[0, 0, 0], mount_quat=[1, 0, 0, 0])
     S = Scene(desc, sc)
     m = S.m
