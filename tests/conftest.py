@@ -11,3 +11,74 @@ os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
 if "JACCTL_CACHE_DIR" not in os.environ:
     os.environ["JACCTL_CACHE_DIR"] = tempfile.mkdtemp(prefix="jacctl-test-cache-")
     atexit.register(shutil.rmtree, os.environ["JACCTL_CACHE_DIR"], True)
+
+
+# ------------------------------------------------------------------ test order under xdist
+# With a few workers the suite's wall time is set by whichever long test starts last: a 60 s
+# grasp remake picked up near the end runs alone while the other workers idle. So under xdist
+# the tests run longest first (longest-processing-time order), dealt round-robin into one
+# block per worker: xdist's worksteal gives each worker one contiguous block and steals from
+# a block's end, so every worker starts with its share of the long tests and what is left to
+# steal at the end is short. A test's weight is its last measured duration (setup + call +
+# teardown, kept in pytest's cache by the controller, .pytest_cache/v/jacctl/durations); a
+# test never measured (a fresh clone) weighs its LONGEST_S entry, else SLOW_S if marked
+# slow, else FAST_S. The order changes nothing a test asserts (each test sets up what it
+# needs; a module fixture two tests share is then made once per test at worst). Without
+# xdist the order is the files' own.
+DURATIONS_KEY = "jacctl/durations"
+SLOW_S, FAST_S = 10.0, 0.5
+#: the longest tests as measured on the 2-core machine (s, one worker's share of the CPUs),
+#: for a run without measured durations (CI's fresh clone); a test id here covers its cases
+LONGEST_S = {
+    "tests/test_hand_package.py::test_jacctl_grasp_remakes_the_shipped_grasp": 40.0,
+    "tests/test_serve_e2e.py::test_circle_through_the_pty_and_the_stream": 42.0,
+    "tests/test_eval.py::test_ray_backend_gives_the_local_table": 37.0,
+    "tests/test_hands_sim.py::test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with": 31.0,
+    "tests/test_aruco_loop.py::test_vision_closes_the_loop": 30.0,
+    "tests/test_serve_e2e.py::test_virtual_hand_killed_mid_run": 25.0,
+    "tests/test_hands_sim.py::test_orca_sim_writes_a_circle": 22.0,
+    "tests/test_shadow_e2e.py::test_default_circle_is_accurate": 21.0,
+}
+
+
+def _workers() -> int:
+    try:
+        return int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    except ValueError:
+        return 1
+
+
+def pytest_collection_modifyitems(config, items):
+    n = _workers()
+    if n < 2 or getattr(config, "cache", None) is None:
+        return
+    known = config.cache.get(DURATIONS_KEY, {})
+
+    def weight(item) -> float:
+        if item.nodeid in known:
+            return float(known[item.nodeid])
+        if item.nodeid.split("[")[0] in LONGEST_S:
+            return LONGEST_S[item.nodeid.split("[")[0]]
+        return SLOW_S if item.get_closest_marker("slow") else FAST_S
+
+    ranked = sorted(items, key=weight, reverse=True)   # stable: ties keep the files' order
+    items[:] = [it for k in range(n) for it in ranked[k::n]]
+
+
+_measured: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    if not hasattr(report, "duration"):
+        return
+    _measured[report.nodeid] = _measured.get(report.nodeid, 0.0) + float(report.duration)
+
+
+def pytest_sessionfinish(session):
+    config = session.config
+    if hasattr(config, "workerinput") or getattr(config, "cache", None) is None \
+            or not _measured:
+        return      # the controller (or a run without xdist) keeps the durations
+    known = config.cache.get(DURATIONS_KEY, {})
+    known.update({k: round(v, 2) for k, v in _measured.items()})
+    config.cache.set(DURATIONS_KEY, known)
