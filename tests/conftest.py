@@ -28,9 +28,12 @@ if "JACCTL_CACHE_DIR" not in os.environ:
 DURATIONS_KEY = "jacctl/durations"
 SLOW_S, FAST_S = 10.0, 0.5
 #: the longest tests as measured on the 2-core machine (s, one worker's share of the CPUs),
-#: for a run without measured durations (CI's fresh clone); a test id here covers its cases
+#: for a run without measured durations (CI's fresh clone); an id without [case] covers its
+#: cases
 LONGEST_S = {
-    "tests/test_hand_package.py::test_jacctl_grasp_remakes_the_shipped_grasp": 40.0,
+    "tests/test_hand_package.py::test_jacctl_grasp_remakes_the_shipped_grasp"
+    "[shadow-shadow-grasp_fingers.json-args2]": 62.0,
+    "tests/test_hand_package.py::test_jacctl_grasp_remakes_the_shipped_grasp": 20.0,
     "tests/test_serve_e2e.py::test_circle_through_the_pty_and_the_stream": 42.0,
     "tests/test_eval.py::test_ray_backend_gives_the_local_table": 37.0,
     "tests/test_hands_sim.py::test_jacctl_grasp_makes_a_grasp_a_toml_hand_runs_with": 31.0,
@@ -57,8 +60,9 @@ def pytest_collection_modifyitems(config, items):
     def weight(item) -> float:
         if item.nodeid in known:
             return float(known[item.nodeid])
-        if item.nodeid.split("[")[0] in LONGEST_S:
-            return LONGEST_S[item.nodeid.split("[")[0]]
+        for key in (item.nodeid, item.nodeid.split("[")[0]):
+            if key in LONGEST_S:
+                return LONGEST_S[key]
         return SLOW_S if item.get_closest_marker("slow") else FAST_S
 
     ranked = sorted(items, key=weight, reverse=True)   # stable: ties keep the files' order
