@@ -23,8 +23,7 @@ if "JACCTL_CACHE_DIR" not in os.environ:
 # teardown, kept in pytest's cache by the controller, .pytest_cache/v/jacctl/durations); a
 # test never measured (a fresh clone) weighs its LONGEST_S entry, else SLOW_S if marked
 # slow, else FAST_S. The order changes nothing a test asserts (each test sets up what it
-# needs; a module fixture two tests share is then made once per test at worst). Without
-# xdist the order is the files' own.
+# needs). Without xdist the order is the files' own.
 DURATIONS_KEY = "jacctl/durations"
 SLOW_S, FAST_S = 10.0, 0.5
 #: the longest tests as measured on the 2-core machine (s, one worker's share of the CPUs),
@@ -65,8 +64,16 @@ def pytest_collection_modifyitems(config, items):
                 return LONGEST_S[key]
         return SLOW_S if item.get_closest_marker("slow") else FAST_S
 
-    ranked = sorted(items, key=weight, reverse=True)   # stable: ties keep the files' order
-    items[:] = [it for k in range(n) for it in ranked[k::n]]
+    # tests that share a module- or class-scoped fixture stay together, in their files'
+    # order, and weigh their sum: split, each would make the fixture (the ChArUco views: 8 s)
+    units: dict = {}
+    for it in items:
+        defs = getattr(getattr(it, "_fixtureinfo", None), "name2fixturedefs", {})
+        shared = sorted(name for name, fd in defs.items()
+                        if fd and fd[-1].scope in ("class", "module", "package"))
+        units.setdefault((it.path, tuple(shared)) if shared else it.nodeid, []).append(it)
+    ranked = sorted(units.values(), key=lambda u: sum(map(weight, u)), reverse=True)  # stable
+    items[:] = [it for k in range(n) for u in ranked[k::n] for it in u]
 
 
 _measured: dict[str, float] = {}
