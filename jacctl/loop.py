@@ -118,8 +118,8 @@ class RunConfig:
                           "one); -1 = the measured loop delay (period + age), 0 = consecutive "
                           "captures", "[-1, 2]")
     outlier_gate: float = param(10.0, "from the excitation on, a frame further than this many "
-                                "recent medians from where the last frame and the commands since put "
-                                "it is replaced by that prediction (never two in a row; "
+                                "recent medians from where the last frame and the commands "
+                                "since put it is replaced by that prediction (never two in a row; "
                                 "a disagreement that lasts is accepted until frames agree "
                                 "again); 0 = off",
                                 "[0, inf)")
