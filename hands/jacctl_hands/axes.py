@@ -37,6 +37,5 @@ def axes_of(config, default: str = "", note: bool = True) -> str:
         if note:
             note_task("hand.task", f"hand.axes={config.task}")
         return config.task
-    if config.axes or default:
-        return config.axes or default
-    return "xy" if getattr(config, "surface", "air") == "paper" else "xyz"
+    surface = "xy" if getattr(config, "surface", "air") == "paper" else "xyz"
+    return config.axes or default or surface
