@@ -281,20 +281,12 @@ class ArucoSensor(Sensor):
         t, img = self.source.grab()
         tt = self.hand.true_tip() if self.hand is not None else None
         truth = None if tt is None else np.array(tt, float)
-        region = self._crop_region(t)  # detect in a crop around the pen marker first
-        m = None
-        if region is not None and img.shape[1] == self.config.width \
-                and img.shape[0] == self.config.height:
-            x0, y0, w, h = region
-            t_start = time.perf_counter()
-            z, dets, pose = self.measure(img[y0:y0 + h, x0:x0 + w], (x0, y0))
-            if z is not None and _inside(dets.get(self.layout.pen_id), region,
-                                         self.config.width, self.config.height):
-                self.counts["crops"] += 1
-                m = self._finish(t, z, dets, pose, truth, img, t_start)
-        if m is None:
-            self.counts["full_frames"] += 1
-            m = self.process(t, img, truth)
+        region = self._crop_region(t)  # searched in a crop around the pen marker first
+        if img.shape[:2] != (self.config.height, self.config.width):
+            region = None
+        x0, y0, w, h = region or (0, 0, 0, 0)
+        m = self._crop_first(region, lambda: (t, img[y0:y0 + h, x0:x0 + w]),
+                             lambda: (t, img), truth, preview=img)
         self.ages.append(self.source.ages[-1] if self.source.ages else 0.0)
         return m
 
@@ -341,18 +333,25 @@ class ArucoSensor(Sensor):
         """Grab and process one rendered frame at the hand's current time: a crop around
         the pen marker if it shows the whole marker with a margin, else the full frame."""
         region = self._crop_region(self.hand.time)
+        return self._crop_first(region, lambda: self.source.grab(region), self.source.grab,
+                                truth)
+
+    def _crop_first(self, region, crop, full, truth, preview=None) -> Measurement:
+        """Measure ``crop()`` (a capture time and the image of ``region``) when it shows the
+        whole pen marker with a margin, else ``full()`` (the full frame), charging it the
+        crop's perception time too. ``preview``: the full image of a crop, if there is one.
+        ``region`` None: the full frame only."""
         spent = 0.0  # perception time of a crop that did not show the marker
         if region is not None:
-            t, img = self.source.grab(region)
+            t, img = crop()
             t_start = time.perf_counter()
             z, dets, pose = self.measure(img, region[:2])
-            corners = dets.get(self.layout.pen_id)
-            if z is not None and _inside(corners, region, self.config.width,
-                                         self.config.height):
+            if z is not None and _inside(dets.get(self.layout.pen_id), region,
+                                         self.config.width, self.config.height):
                 self.counts["crops"] += 1
-                return self._finish(t, z, dets, pose, truth, None, t_start)
+                return self._finish(t, z, dets, pose, truth, preview, t_start)
             spent = time.perf_counter() - t_start
-        t, img = self.source.grab()
+        t, img = full()
         self.counts["full_frames"] += 1
         t_start = time.perf_counter() - spent
         return self._finish(t, *self.measure(img), truth, img, t_start)
