@@ -40,6 +40,17 @@ def _run(opts, out, duration=20):
                           timeout=600, env=ENV)
 
 
+def _run_served(out, *serve_args, stop="terminate"):
+    """The circle run against a serve started with ``serve_args``, then serve stopped by
+    ``stop`` (``terminate``, or ``kill`` for one that may be dead or hung already)."""
+    serve, opts = _serve(*serve_args)
+    try:
+        return _run(opts, out)
+    finally:
+        getattr(serve, stop)()
+        serve.wait(60)
+
+
 def _whole(path) -> bool:
     with open(path) as f:
         rows = list(csv.reader(f))
@@ -49,12 +60,7 @@ def _whole(path) -> bool:
 def test_circle_through_the_pty_and_the_stream(tmp_path):
     """8 fps: about what this 2-core machine held beside other work (docs/orca.md); mean xy is
     against the camera (a real hand's run has no truth)."""
-    serve, opts = _serve("--fps", "8")
-    try:
-        res = _run(opts, tmp_path / "run")
-    finally:
-        serve.terminate()
-        serve.wait(60)
+    res = _run_served(tmp_path / "run", "--fps", "8")
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] in ("completed", "diverged"), (s["reason"], res.stderr[-3000:])
     assert s["tracking_s"] >= 5.0
@@ -73,12 +79,7 @@ def test_circle_through_the_pty_and_the_stream(tmp_path):
 def test_virtual_hand_killed_mid_run(tmp_path):
     """Killed (SIGKILL) during the excitation: the run ends aborted, exit 1, the summary and
     steps.csv whole, the reason in one line, no traceback."""
-    serve, opts = _serve("--fault", "kill@15")
-    try:
-        res = _run(opts, tmp_path / "run")
-    finally:
-        serve.kill()
-        serve.wait(60)
+    res = _run_served(tmp_path / "run", "--fault", "kill@15", stop="kill")
     assert res.returncode == 1, res.stderr[-3000:]
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] == "aborted" and s["steps"] > 0
