@@ -142,3 +142,28 @@ def test_damping_is_relative_to_the_J_it_inverts(J):
     fixed = make(kp=1.0, ki=0.0, k_pb=0.0, smoothing=0.0, max_rate=100.0, eps=0.0)
     dq0 = fixed.step(J, np.zeros(2), e, np.zeros(2), np.zeros(6), np.zeros(6), 0.01)
     assert np.linalg.norm(dq) < np.linalg.norm(dq0)  # damped: a shorter step than J+'s
+
+
+def test_damping_follows_the_measured_scale_not_the_learned_j():
+    """A learned J that still underestimates one direction (at the start of tracking) gets
+    the damping of the J the excitation measured, so the command along that direction stays
+    bounded; damping relative to the learned J (the fallback without a measured scale)
+    would invert the weak direction at full gain."""
+    from jacctl import Timing
+
+    n, s = 6, 0.02  # J's measured scale: rms entry 0.02 m/rad
+    U = np.linalg.qr(np.random.default_rng(5).normal(size=(n, 2)))[0]
+    # learned so far: a third of the true size along one direction, 1 mm/rad along the other
+    J = np.array([[0.3 * s * np.sqrt(n), 0.0], [0.0, 0.001]]) @ U.T
+    e = np.array([0.0, 1e-4])  # an error along the underestimated direction
+    steps = {}
+    for scale in (s, 0.0):
+        c = DampedPinvController(DampedPinvController.Config(
+            ki=0.0, k_pb=0.0, smoothing=0.0, max_rate=100.0))
+        c.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0, scale=scale))
+        c.reset(info(n), np.zeros(n))
+        assert c.eps == pytest.approx(0.01 * n * s**2) if scale else c.eps < 0
+        steps[scale] = np.linalg.norm(c.step(J, np.zeros(2), e, np.zeros(2), np.zeros(n),
+                                             np.zeros(n), 0.02))
+    # damping 2.4e-5 measured against 1.1e-6 relative: ~12x less motion along it
+    assert steps[s] < steps[0.0] / 10

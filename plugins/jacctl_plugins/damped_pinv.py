@@ -9,14 +9,18 @@ Damped right pseudo-inverse with a posture term through its approximate nullspac
     J+ = J^T (J J^T + eps I_m)^-1,    N = I_N - J+ J
     dq = (J+ v + k_pb N (q0 - q)) dt
 
-The damping is relative to the J it inverts, ``eps = eps_rel trace(J J^T) / m`` (the mean
-of J J^T's eigenvalues; ``eps_rel`` 0.01), so it damps the same share of a hand's weakest
-direction whatever the hand's size. The 1e-4 (m/rad)^2 every hand used to set is 0.005 of
-trace/m on wrist-assisted Shadow in xyz (singular values 0.2, 0.15, 0.016 m/rad: 0.004 there
-suppressed the weakest direction and the tip drifted), 0.02 on Wuji (0.09, 0.085, 0.014)
-and 0.03 on fingers-only Shadow in xy (trace/m 2.9e-3 at the start of tracking, whose
-weakest direction, 1.5e-3, no such damping touches); 0.01 is within 2x of the first two.
-``eps >= 0`` fixes it.
+The damping follows J's scale as the loop measured it over the excitation (m/rad: the rms
+tip motion per rad of joint motion and axis, :class:`jacctl.Timing` ``scale``): ``eps =
+eps_rel N scale^2`` (``eps_rel`` 0.01, N joints), which is ``eps_rel trace(J J^T) / m`` for
+the true J, fixed for the run. So it damps the same share of a hand's weakest direction
+whatever the hand's size, and it does not shrink with the learned J: damping relative to
+the J being inverted (the fallback when nothing measured the scale, e.g. a caller that
+never calls ``set_timing``) is as small as J at the start of tracking, when the learned J
+still underestimates its weakest direction (Wuji in xyz: singular values 25, 6, 1 mm/rad
+against a measured scale of 23 mm/rad per entry), and the first commands through that
+direction lost the pen behind a 15 Hz camera (2 of 3 seeds). The measured rule gives
+6e-5 (m/rad)^2 on Wuji, 5e-5 on fingers-only Shadow, 3.4e-4 on orca-sim, where each hand
+used to set 1e-4 by hand. ``eps >= 0`` fixes it.
 
 then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
 dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
@@ -73,7 +77,8 @@ class DampedPinvController(Controller):
         kd: float = param(0.0, "derivative gain Kd (-)", "[0, inf)")
         i_clip: float = param(0.02, "anti-windup clamp c on the error integral (m s)", "[0, inf)")
         eps: float = param(-1.0, "pseudo-inverse damping eps ((m/rad)^2); -1 = eps_rel x "
-                           "trace(J J^T) / m of the J it inverts", "[-1, inf)")
+                           "N x J's scale^2 as the loop measured it in the excitation (or "
+                           "x trace(J J^T) / m of the J it inverts, unmeasured)", "[-1, inf)")
         eps_rel: float = param(0.01, "damping relative to J's mean squared singular value "
                                "(when eps is -1)", "[0, inf)")
         k_pb: float = param(0.5, "posture pullback gain k_pb (1/s)", "[0, inf)")
@@ -90,10 +95,13 @@ class DampedPinvController(Controller):
     def __init__(self, config: Config = Config()):
         self.config = config
         self.delay = 0.0  # loop delay T (s), told by the loop; 0 = unknown, no scaling
+        self.scale = 0.0  # J's measured scale (m/rad), told by the loop; 0 = unknown
+        self.eps = config.eps  # in effect: < 0 = relative to the J inverted at each step
         self.kp, self.ki = config.kp, config.ki  # in effect, after the delay rule
 
     def set_timing(self, timing: Timing) -> None:
         self.delay = timing.delay
+        self.scale = timing.scale
 
     def reset(self, info: HandInfo, q0: np.ndarray) -> None:
         self.info, self.q0 = info, np.asarray(q0, float).copy()
@@ -102,6 +110,7 @@ class DampedPinvController(Controller):
         self.dq_prev = np.zeros(info.n)
         c = self.config
         self.kp, self.ki = c.kp, c.ki
+        self.eps = c.eps if c.eps >= 0 or self.scale <= 0 else c.eps_rel * info.n * self.scale**2
         if c.kp_delay and self.delay > 0 and c.kp * self.delay > c.kp_delay:
             self.kp = c.kp_delay / self.delay
             self.ki = min(c.ki, c.ki_phase * self.kp**2)
@@ -114,7 +123,7 @@ class DampedPinvController(Controller):
         self.e_prev = e
         v = self.kp * e + self.ki * self.integral + c.kd * de + xdot_ref
 
-        eps = c.eps if c.eps >= 0 else c.eps_rel * float(np.sum(J * J)) / len(J) + 1e-12
+        eps = self.eps if self.eps >= 0 else c.eps_rel * float(np.sum(J * J)) / len(J) + 1e-12
         Jp = damped_pinv(J, eps)
         d = self.q0 - (q_cmd if c.posture == "command" else q)
         posture = d - Jp @ (J @ d)  # N d with N = I - J+ J, without forming N

@@ -69,15 +69,14 @@ class ShadowHand(MujocoHand):
 
     @staticmethod
     def recommended(config: "ShadowHand.Config") -> dict[str, dict]:
-        """Gains tuned on this hand in SI units (docs/hands.md says how they were found).
-        Kept while the rules that derive them from the loop's measurements (J's scale,
-        ``estimator.p_share``; ``controller.eps_rel``) do not yet match them here: with
-        them the wrist-assisted circle with J frozen, the wrist-assisted xy circle on paper
-        and the Kalman estimator lost accuracy or diverged (issue 19, item 4 open).
-
-        The estimator's r is set for regressors of ~0.01-0.05 rad/s (command increments
-        of ~1e-3 rad at 50 Hz); the damping eps is relative to J J^T, whose singular
-        values here are ~(0.2, 0.15, 0.016) m/rad, so 1e-4 damps only the weakest one.
+        """The estimator's step, tuned on this hand in SI units (docs/hands.md says how it
+        was found). Kept while the rule that derives it from the loop's measurements (J's
+        scale, ``estimator.p_share``) does not yet match it in every mode: with it the
+        wrist-assisted circle with J frozen, the wrist-assisted xy circle on paper lost
+        accuracy or diverged (issue 19, item 4 open). The controller's gains and damping
+        are the defaults: the damping derives from J's measured scale (damped_pinv
+        docstring, about 5e-5 (m/rad)^2 on the fingers-only hand, where 1e-4 was set here
+        until issue 19: the same numbers on seeds 1400-1409, docs/results.md).
         """
         # xyz: p_init = p_floor = 0.03, a constant diagonal gain. The paper's shrinking p
         # (0.1 -> 0.01) diverged on 2 of 4 seeds at 50 um sensor noise; constant 0.03
@@ -91,11 +90,7 @@ class ShadowHand(MujocoHand):
         # (p in (m/rad)^2, r measured: these were 0.03 and 0.1 -> 0.01 with r fixed at 0.001,
         # the same steps at the 50 Hz, 20 um sensor they were tuned with, where r = 2e-6)
         p_init, p_floor = (6e-5, 6e-5) if constant else (2e-4, 2e-5)
-        return {
-            "estimator.rls": {"p_init": p_init, "p_floor": p_floor, "forgetting": 0.999},
-            "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
-            "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
-        }
+        return {"estimator.rls": {"p_init": p_init, "p_floor": p_floor}}
 
     @classmethod
     def make_grasp(cls, config, log=print, **search) -> dict:

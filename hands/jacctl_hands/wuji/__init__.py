@@ -37,16 +37,19 @@ DESCRIPTION = dict(
     grasp=str(DATA),
     scene=dict(pen_radius=0.006, pen_length=0.13, tip_offset=0.08, kp_scale=10.0),
     search=dict(max_dq=0.04, squeeze=(2.0, 1.0)),
-    gains={  # tuned here; the derived rules do not yet match them (issue 19, item 4)
+    gains={  # tuned here; the derived step does not yet match it (issue 19, item 4)
         # p_floor = p_init: a constant diagonal gain (normalised LMS). With the paper's
         # shrinking diagonal p the 12 correlated joints get uneven gains, the learned J
         # leaves the excited subspace (row cosine to the true J 0.3-0.7) and 3 of 5
         # seeds drive the fingers to where the pen slips; constant p: 10/10 complete.
-        # (p in (m/rad)^2 with r measured: 0.01 with r fixed at 0.01 before, the same step at
-        # the 50 Hz, 20 um sensor, where the measured r is 2e-6 (m/s)^2)
-        "estimator.rls": {"p_init": 2e-6, "p_floor": 2e-6, "forgetting": 0.999},
-        "estimator.kalman": {"r": 0.001, "p_init": 0.003, "q": 1e-8},
-        "controller.damped-pinv": {"kp": 10.0, "ki": 4.0, "eps": 1e-4, "k_pb": 0.5},
+        # (p in (m/rad)^2 with r measured from the sensor: rls docstring.)
+        # Derived instead (issue 19, item 4, seeds 300-302 and 1400-1405): the constant step
+        # p_share x J's scale^2 (5e-5 here) with the derived damping completes 3/3 ideal and
+        # behind a 15 Hz camera one frame late, but 23 % less accurate with the ideal sensor
+        # (0.064 vs 0.052 mm); this step with the derived damping (6e-5) lost the pen on 5
+        # of 6 seeds behind the camera. So both stay until one rule holds for both sensors.
+        "estimator.rls": {"p_init": 2e-6, "p_floor": 2e-6},
+        "controller.damped-pinv": {"eps": 1e-4},
     },
 )
 
