@@ -62,6 +62,41 @@ def test_webcam_reader_gives_the_newest_frame_and_counts_the_skipped():
     reader.stop()
 
 
+def test_webcam_reader_reopens_a_camera_whose_read_timed_out():
+    """A stream's read that times out once (a loaded machine held it a second) reopens the
+    camera and the frames go on; without a way to reopen, the same failure ends the camera,
+    as does a camera that cannot be reopened within the reader's timeout."""
+    first, second = _FakeCapture(3), _FakeCapture(4)
+    first.more.set()  # after 3 frames its grab fails at once
+    opened = []
+
+    def reopen():
+        opened.append(1)
+        return second
+
+    reader = FrameReader(first, rate=30.0, reopen=reopen)
+    reader.start()
+    with reader.cond:
+        assert reader.cond.wait_for(lambda: reader.seq == 7 or reader.failed, 5.0)
+    assert not reader.failed and reader.reconnects == 1 and len(opened) == 1
+    assert reader.newest()[2][0, 0] == 4  # the reopened camera's last frame
+    second.more.set()
+    reader.reopen = lambda: None  # this time the camera does not come back
+    assert reader.newest() is None  # none within the timeout the loop waits
+    with reader.cond:  # and the reader gives up once reopening has failed that long
+        assert reader.cond.wait_for(lambda: reader.failed, reader.timeout + 2.0)
+    reader.stop()
+
+    alone = _FakeCapture(2)
+    alone.more.set()
+    reader = FrameReader(alone, rate=30.0)  # no reopen: the first failure is final
+    reader.start()
+    with reader.cond:
+        assert reader.cond.wait_for(lambda: reader.failed, 5.0)
+    assert reader.seq == 2 and reader.reconnects == 0
+    reader.stop()
+
+
 def test_frame_index_survives_jpeg_and_noise():
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, (720, 1280, 3), dtype=np.uint8)

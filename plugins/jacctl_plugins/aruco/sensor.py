@@ -142,6 +142,7 @@ class ArucoSensor(Sensor):
         self.source = None
         self.writer = None
         self._stamp = ""
+        self._counts: dict = {}  # the camera's frame counts, kept at close
 
     @property
     def period(self) -> float:
@@ -437,6 +438,8 @@ class ArucoSensor(Sensor):
                    age_ms_max=float(age.max()))
         if not self.sim:  # kept at close: the summary is written after the sensor closes
             out["timestamps"] = self.source.stamp if self.source is not None else self._stamp
+            counts = getattr(self.source, "counts", None)
+            out.update(counts() if counts is not None else self._counts)
         return out
 
     # --- preview -----------------------------------------------------------------------
@@ -485,6 +488,8 @@ class ArucoSensor(Sensor):
         if self.source is not None:
             self._stamp = getattr(self.source, "stamp", "")
             self.source.close()
+            counts = getattr(self.source, "counts", None)
+            self._counts = counts() if counts is not None else {}
             self.source = None
 
 

@@ -53,6 +53,7 @@ class WebcamSource(CameraSource):
         self._offset = None
         self._last_t = -np.inf
         self.skipped = 0  # frames that arrived and were overtaken before the loop asked
+        self.reconnects = 0  # reopenings after a failed grab, of readers closed
         self._reader = None
 
     def _device(self):
@@ -75,19 +76,9 @@ class WebcamSource(CameraSource):
         self.check_present()
         dev = self._device()
         _quiet_opencv()
-        if _is_stream(dev):  # a stream that stalls must fail a grab, not block it for 30 s
-            cap = cv2.VideoCapture(dev, cv2.CAP_FFMPEG, [
-                cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(STREAM_OPEN_TIMEOUT_S * 1e3),
-                cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(STREAM_READ_TIMEOUT_S * 1e3)])
-        else:
-            cap = cv2.VideoCapture(dev)
-        if not cap.isOpened():
+        cap = self._capture(dev)
+        if cap is None:
             raise JacctlError(f"no camera attached: cannot open camera {self.device!r}")
-        if isinstance(dev, int) or dev.startswith("/dev/"):
-            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
-            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.height)
-            cap.set(cv2.CAP_PROP_FPS, self.rate)
-            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         ok, frame = cap.read()
         if not ok or frame is None:
             cap.release()
@@ -96,7 +87,7 @@ class WebcamSource(CameraSource):
         h, w = frame.shape[:2]
         self.size = (w, h)
         if _is_live(dev):  # frames are read as they arrive; grab() takes the newest
-            self._reader = FrameReader(cap, self.rate)
+            self._reader = FrameReader(cap, self.rate, reopen=self._reopen)
             self._reader.start()
         if self.intrinsics_file:
             K, dist, size = load_intrinsics(self.intrinsics_file)
@@ -104,6 +95,31 @@ class WebcamSource(CameraSource):
         else:
             self._K = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1.0]])
             self._dist = np.zeros(5)
+
+    def _capture(self, dev):
+        """An opened ``cv2.VideoCapture`` of ``dev`` with the source's settings, or None."""
+        if _is_stream(dev):  # a stream that stalls must fail a grab, not block it for 30 s
+            cap = cv2.VideoCapture(dev, cv2.CAP_FFMPEG, [
+                cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(STREAM_OPEN_TIMEOUT_S * 1e3),
+                cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(STREAM_READ_TIMEOUT_S * 1e3)])
+        else:
+            cap = cv2.VideoCapture(dev)
+        if not cap.isOpened():
+            cap.release()
+            return None
+        if isinstance(dev, int) or dev.startswith("/dev/"):
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.height)
+            cap.set(cv2.CAP_PROP_FPS, self.rate)
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+        return cap
+
+    def _reopen(self):
+        """The reader's reconnect: release the failed capture, open the device again."""
+        if self.cap is not None:
+            self.cap.release()
+        self.cap = self._capture(self._device())
+        return self.cap
 
     def grab(self, region=None) -> tuple[float, np.ndarray]:
         if self.cap is None:
@@ -162,8 +178,15 @@ class WebcamSource(CameraSource):
     def intrinsics(self):
         return self._K, self._dist
 
+    def counts(self) -> dict:
+        """Frames that arrived and were overtaken before the loop asked, and how often a
+        failed grab had the camera reopened (:class:`FrameReader`)."""
+        return {"frames_skipped": self.skipped, "camera_reconnects": self.reconnects
+                + (self._reader.reconnects if self._reader is not None else 0)}
+
     def close(self) -> None:
         if self._reader is not None:
+            self.reconnects += self._reader.reconnects
             self._reader.stop()
             self._reader = None
         if self.cap is not None:
@@ -182,11 +205,19 @@ class FrameReader:
     3.5 s). Read here, a frame waits for nobody: the stamp ``arrival - delay`` is as true
     as the delay, and a frame overtaken before the loop asks is dropped, not queued.
     :meth:`newest` waits for a frame newer than the last one it gave (up to ``timeout``,
-    a few frame periods and at least :data:`STREAM_READ_TIMEOUT_S`)."""
+    a few frame periods and at least :data:`STREAM_READ_TIMEOUT_S`).
 
-    def __init__(self, cap, rate: float):
-        self.cap = cap
+    A grab that fails (a stream's read timed out: a loaded machine or network held it a
+    second; a USB camera reset) is not the end of the camera: with ``reopen`` (a callable
+    that opens the device again and returns the new capture, or None) the reader reopens it
+    and goes on, retrying for as long as the loop would wait for a frame (``timeout``). Only
+    then does it fail; the loop's stale-sensor watchdog judges the gap either way.
+    ``reconnects`` counts the reopenings."""
+
+    def __init__(self, cap, rate: float, reopen=None):
+        self.cap, self.reopen = cap, reopen
         self.timeout = max(STREAM_READ_TIMEOUT_S, 4.0 / max(rate, 1e-3)) + 0.5
+        self.reconnects = 0
         self.cond = threading.Condition()
         self.seq, self.taken = 0, 0
         self.frame = None  # (arrival, CAP_PROP_POS_MSEC, image)
@@ -198,12 +229,14 @@ class FrameReader:
         self.thread.start()
 
     def _run(self) -> None:
-        cap = self.cap
         while not self._stop.is_set():
+            cap = self.cap
             ok = cap.grab()
             arrived = time.monotonic()
             if ok:
                 ok, frame = cap.retrieve()
+            if not ok and self._reconnect():
+                continue
             with self.cond:
                 if not ok:
                     self.failed = True
@@ -212,6 +245,24 @@ class FrameReader:
                 self.frame = (arrived, cap.get(cv2.CAP_PROP_POS_MSEC), frame)
                 self.seq += 1
                 self.cond.notify_all()
+
+    def _reconnect(self) -> bool:
+        """Reopen the camera after a failed grab, retrying until ``timeout`` has passed;
+        True when a new capture is in place."""
+        if self.reopen is None:
+            return False
+        deadline = time.monotonic() + self.timeout
+        while not self._stop.is_set() and time.monotonic() < deadline:
+            try:
+                cap = self.reopen()
+            except Exception:  # noqa: BLE001 - a camera that cannot open yet: try again
+                cap = None
+            if cap is not None:
+                self.cap = cap
+                self.reconnects += 1
+                return True
+            self._stop.wait(0.1)
+        return False
 
     def newest(self):
         """``(arrival, ms, image, frames skipped)`` of the newest frame not yet given, or
