@@ -6,10 +6,17 @@ it back each time. Moves are ramped at the hand's own rate limit
 (``HandInfo.max_rate``) with the loop's safety guard, and the command is re-sent
 every poll, as the control loop does. A joint passes when
 
-* it arrives: |measured - commanded| <= tolerance after the move out,
-* it returns: the same after the move back,
+* it arrives: it moves by what it was commanded to, within tolerance, after the move out,
+* it returns: it reads where it read at the grip pose, within tolerance, after the move back,
 * nothing else moved: every other joint stays within tolerance of where it was
   (this catches a joint-name or joint-order mix-up at the driver edge).
+
+Motions are measured from where each joint reads once the grip pose is commanded (the
+``at grip`` column: reading - command there). A hand holding a pen sits away from its
+grip command by design: the squeeze is commanded into the pen (a joint under a stiff
+servo reads 0.02-0.04 rad short on Wuji), and judging absolute readings failed joints
+that follow every command. A joint whose offset exceeds ``--amplitude`` did not reach the
+grip pose at all, and fails.
 
 Then, with ``--step`` (0.02 rad by default; 0 skips it), each joint's step response
 under the grip's load (:func:`step_response`): from the grip, the joint alone is
@@ -59,10 +66,11 @@ def _wait(hand: Hand, dt: float) -> None:
 
 
 def move(hand: Hand, info, q_cmd: np.ndarray, target: np.ndarray, tolerance: float,
-         settle_s: float, watch=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+         settle_s: float, watch=slice(None), offset=0.0) -> tuple[np.ndarray, np.ndarray]:
     """Ramp the command from ``q_cmd`` to ``target`` at the hand's rate limit, then keep
-    commanding it until the ``watch`` joints read within ``tolerance`` for a few polls
-    or ``settle_s`` passes. Returns (last command, last reading)."""
+    commanding it until the ``watch`` joints read within ``tolerance`` of it (plus
+    ``offset``, where they sit under load) for a few polls or ``settle_s`` passes.
+    Returns (last command, last reading)."""
     while not np.array_equal(q_cmd, target):
         q_cmd = guard(target, q_cmd, info, POLL_S)
         if np.allclose(q_cmd, target, rtol=0, atol=1e-12):
@@ -73,7 +81,7 @@ def move(hand: Hand, info, q_cmd: np.ndarray, target: np.ndarray, tolerance: flo
     while True:
         hand.command(q_cmd)
         q, _ = hand.read()
-        stable = stable + 1 if np.all(np.abs(q - q_cmd)[watch] <= tolerance) else 0
+        stable = stable + 1 if np.all(np.abs(q - q_cmd - offset)[watch] <= tolerance) else 0
         if stable >= STABLE_READS or waited >= settle_s:
             return q_cmd, q
         _wait(hand, POLL_S)
@@ -109,26 +117,30 @@ def run_check(hand: Hand, amplitude: float, tolerance: float, settle_s: float,
         raise JacctlError(f"the hand read {q_start!r} for {info.n} joints")
     base = np.clip(np.asarray(info.q_grip, float), info.lower, info.upper)
     q_cmd, q_base = move(hand, info, base.copy(), base, tolerance, settle_s)
+    offset = q_base - base  # where each joint sits under the grip's load
     rows = []
-    echo(f"{'joint':<14}{'start':>10}{'commanded':>10}{'measured':>10}{'error':>10}"
-         f"{'back':>10}{'crosstalk':>10}  pass      (rad)")
+    echo(f"{'joint':<14}{'start':>10}{'at grip':>10}{'commanded':>10}{'measured':>10}"
+         f"{'error':>10}{'back':>10}{'crosstalk':>10}  pass      (rad)")
     for j, name in enumerate(info.joints):
         room_up, room_down = info.upper[j] - base[j], base[j] - info.lower[j]
         sign = 1.0 if room_up >= room_down else -1.0
         a = min(amplitude, 0.9 * max(room_up, room_down))
         target = base.copy()
         target[j] += sign * a
-        q_cmd, q_out = move(hand, info, q_cmd, target, tolerance, settle_s, [j])
-        q_cmd, q_back = move(hand, info, q_cmd, base, tolerance, settle_s, [j])
+        q_cmd, q_out = move(hand, info, q_cmd, target, tolerance, settle_s, [j], offset)
+        q_cmd, q_back = move(hand, info, q_cmd, base, tolerance, settle_s, [j], offset)
         others = np.delete(np.arange(info.n), j)
         cross = float(np.max(np.abs(q_out[others] - q_base[others]), initial=0.0))
-        err, back = float(q_out[j] - target[j]), float(q_back[j] - base[j])
-        ok = abs(err) <= tolerance and abs(back) <= tolerance and cross <= tolerance
-        rows.append(dict(joint=name, start=float(q_start[j]), commanded=float(target[j]),
-                         measured=float(q_out[j]), error=err, back=back, crosstalk=cross,
-                         passed=ok))
-        echo(f"{name:<14}{_fmt(q_start[j])}{_fmt(target[j])}{_fmt(q_out[j])}"
-             f"{_fmt(err, True)}{_fmt(back, True)}{_fmt(cross)}  {'ok' if ok else 'FAIL'}")
+        err = float((q_out[j] - q_base[j]) - (target[j] - base[j]))
+        back = float(q_back[j] - q_base[j])
+        ok = abs(err) <= tolerance and abs(back) <= tolerance and cross <= tolerance \
+            and abs(offset[j]) <= amplitude
+        rows.append(dict(joint=name, start=float(q_start[j]), at_grip=float(offset[j]),
+                         commanded=float(target[j]), measured=float(q_out[j]), error=err,
+                         back=back, crosstalk=cross, passed=ok))
+        echo(f"{name:<14}{_fmt(q_start[j])}{_fmt(offset[j], True)}{_fmt(target[j])}"
+             f"{_fmt(q_out[j])}{_fmt(err, True)}{_fmt(back, True)}{_fmt(cross)}"
+             f"  {'ok' if ok else 'FAIL'}")
     return all(r["passed"] for r in rows), rows
 
 

@@ -185,3 +185,19 @@ def test_idealisation_overrides_reach_the_model():
     pen = h.model.geom_bodyid == h.pen_body
     assert np.all(h.model.geom_friction[pen, 0] == 0.7)
     assert not np.all(base.model.geom_friction[pen, 0] == 0.7)
+
+
+def test_check_measures_motion_from_where_the_squeezed_joints_sit():
+    """A gripping hand's joints sit off their grip command by the squeeze (by design); the
+    check reports that offset and judges each move from it: Wuji's thumb_mcp sits 0.03 rad
+    short of its command, more than the tolerance, and still follows and passes."""
+    from click.testing import CliRunner
+
+    from jacctl.check import check
+
+    res = CliRunner().invoke(check, ["--hand", "wuji", "--step", "0"])
+    rows = {line.split()[0]: line.split() for line in res.output.splitlines()
+            if line.startswith(("thumb_", "index_", "middle_"))}
+    at_grip, err, verdict = (float(rows["thumb_mcp"][2]), float(rows["thumb_mcp"][5]),
+                             rows["thumb_mcp"][-1])
+    assert abs(at_grip) > 0.02 and abs(err) <= 0.02 and verdict == "ok", res.output
