@@ -93,6 +93,12 @@ class DescribedHand(MujocoHand):
         from .pipeline import make_grasp
 
         desc = cls.description_with_pen(config)
+        own = cls.description_for(config)
+        if "squeeze" not in search and desc.scene != own.scene:
+            from .pipeline import squeezes_for_pen
+
+            search = dict(search, squeeze=squeezes_for_pen(own, desc))
+            log(f"  another pen than the description's: squeezes {list(search['squeeze'])} N")
         if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
             desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "

@@ -105,6 +105,30 @@ def resettle(S_from, S_to, d, ctrl, settle_s: float = 3.0):
     return S_to, d2, ctrl
 
 
+def contact_friction(S: Scene, friction: float) -> float:
+    """The sliding friction of a pen of ``friction`` against the scene's fingertips: MuJoCo
+    takes the larger of the two geoms' (no geom priorities here), so a pen less slippery
+    than the pads still meets the pads' friction."""
+    pads = max(float(S.m.geom_friction[g, 0]) for gs in S.finger_geoms for g in gs)
+    return max(float(friction), pads)
+
+
+def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
+    """The squeezes the search tries for a pen other than the description's own: the
+    description's (chosen for its own pen) times mu_own / mu_pen, the friction each contact
+    meets (:func:`contact_friction`), so the grip's friction reserve mu f_n is the one the
+    shipped grasp has; then 1.5 and 2 times the largest of them, for what friction alone
+    does not give (docs/results.md, Pens: an 8 mm pen of friction 1.0 on Wuji held at 4 N,
+    not at 3 N, and failed the model-based circle at 6 N).
+    The description's own pen gets exactly the description's squeezes (its shipped grasp)."""
+    p = {**SEARCH, **own.search}
+    S_own, S_pen = Scene(own), Scene(pen)
+    k = contact_friction(S_own, S_own.sc["friction"][0]) / \
+        contact_friction(S_pen, S_pen.sc["friction"][0])
+    out = [round(float(s) * k, 6) for s in p["squeeze"]]
+    return (*out, round(1.5 * max(out), 6), round(2 * max(out), 6))
+
+
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     """Search, settle, grip poses, validate: the grasp file's content (best candidate).
 
@@ -120,10 +144,16 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
+    fits = []
     for ik_seed in p["ik_seeds"]:
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
+        same = any(np.allclose(ik["qpos"], q, rtol=0, atol=1e-6) for q in fits)
         log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}"
-            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else ""))
+            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else "")
+            + ("; the fit of an earlier seed: skipped" if same else ""))
+        if same:   # the same candidates again (the best of the starts was the same fit)
+            continue
+        fits.append(ik["qpos"])
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
         S = Scene(stiff, sc)
