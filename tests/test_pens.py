@@ -106,18 +106,20 @@ def test_a_failed_grasp_is_refused_naming_the_check_and_the_pens_held(tmp_path, 
     assert "the shipped pen (radius 6 mm" in msg
 
 
-def test_another_pen_is_searched_with_squeezes_for_its_friction(monkeypatch):
+def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     """The description's squeezes are for its own pen. Another pen's search gets them times
     mu_own / mu_pen (the friction each contact meets: MuJoCo takes the larger of pen and pad,
     1.0 on Wuji) and 1.5 and 2 times the largest: at the description's 2 N an 8 mm pen of
     friction 1.0 lost the pen 8 s into tracking on Wuji (seeds 2000, 2001), at 4 N it
-    completed. The shipped pen's search is untouched (its shipped grasp)."""
+    completed. Another pen also settles with its grip relaxed (``relax_s``). The shipped
+    pen's search is untouched (its shipped grasp)."""
     from jacctl_hands.grasping import pipeline
 
-    seen = []
+    seen, relaxed = [], []
 
     def fake(desc, log=print, **search):
         seen.append((desc.scene.get("friction", [1.5])[0], search.get("squeeze")))
+        relaxed.append(search.get("relax_s"))
         return {}
 
     monkeypatch.setattr(pipeline, "make_grasp", fake)
@@ -131,3 +133,4 @@ def test_another_pen_is_searched_with_squeezes_for_its_friction(monkeypatch):
     assert seen[2] == (0.4, pytest.approx((3.0, 1.5, 4.5, 6.0)))   # meets the pads' 1.0
     assert seen[3] == (1.5, pytest.approx((2.0, 1.0, 3.0, 4.0)))
     assert seen[4] == (1.0, (5.0,))                     # --squeeze wins
+    assert relaxed == [None, 1.0, 1.0, 1.0, 1.0]

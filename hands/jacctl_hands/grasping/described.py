@@ -94,11 +94,14 @@ class DescribedHand(MujocoHand):
 
         desc = cls.description_with_pen(config)
         own = cls.description_for(config)
-        if "squeeze" not in search and desc.scene != own.scene:
-            from .pipeline import squeezes_for_pen
+        if desc.scene != own.scene:  # another pen: search for what it needs (pens.md)
+            from .pipeline import PEN_RELAX_S, squeezes_for_pen
 
-            search = dict(search, squeeze=squeezes_for_pen(own, desc))
-            log(f"  another pen than the description's: squeezes {list(search['squeeze'])} N")
+            if "squeeze" not in search:
+                search = dict(search, squeeze=squeezes_for_pen(own, desc))
+            search.setdefault("relax_s", PEN_RELAX_S)
+            log(f"  another pen than the description's: squeezes {list(search['squeeze'])} N, "
+                f"the grip relaxed {search['relax_s']:g} s after the release")
         if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
             desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "

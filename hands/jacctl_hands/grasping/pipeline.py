@@ -113,6 +113,12 @@ def contact_friction(S: Scene, friction: float) -> float:
     return max(float(friction), pads)
 
 
+#: how long another pen than the description's settles with its contacts' torsional and
+#: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
+#: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
+PEN_RELAX_S = 1.0
+
+
 def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
     """The squeezes the search tries for a pen other than the description's own: the
     description's (chosen for its own pen) times mu_own / mu_pen, the friction each contact
@@ -162,7 +168,7 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         for a in S.ids:
             base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
         for squeeze in p["squeeze"]:
-            d, ctrl = settle(S, qpos, base, float(squeeze))
+            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=float(p["relax_s"]))
             Sq = S
             if profile != "stiff" and S.held(d):
                 Sq, d, ctrl = resettle(S, Scene(desc, sc), d, ctrl)

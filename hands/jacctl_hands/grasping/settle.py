@@ -65,8 +65,18 @@ def hold_pen(m, d, pen_qadr: int, pen_dofadr: int, seconds: float, before_step=N
         d.qvel[pen_dofadr:pen_dofadr + 6] = 0
 
 
-def settle(S: Scene, qpos, ctrl_base, squeeze: float, hold_s=1.0, settle_s=3.0):
-    """Squeeze the kinematically held pen, release it, let it settle. -> (data, ctrl)."""
+#: torsional and rolling friction of the pen's contacts while the grip relaxes (m)
+RELAXED_ROLLING = 1e-4
+
+
+def settle(S: Scene, qpos, ctrl_base, squeeze: float, hold_s=1.0, settle_s=3.0,
+           relax_s: float = 0.0):
+    """Squeeze the kinematically held pen, release it, let it settle. -> (data, ctrl).
+
+    ``relax_s``: for that long after the release the pen's contacts (pen and fingertip
+    geoms) have almost no torsional and rolling friction (:data:`RELAXED_ROLLING`), so the
+    pen turns in the grip to where the squeeze holds it instead of keeping the twist the
+    fingers closed with; then the scene's friction comes back for ``settle_s``."""
     m = S.m
     d = S.data(qpos, ctrl_base)
     pads = find_pads(S)
@@ -88,5 +98,13 @@ def settle(S: Scene, qpos, ctrl_base, squeeze: float, hold_s=1.0, settle_s=3.0):
     ctrl = np.clip(ctrl, m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1])
     d.ctrl[:] = ctrl
     hold_pen(m, d, S.pen_qadr, m.jnt_dofadr[m.joint("pen_free").id], hold_s)
+    if relax_s > 0:
+        geoms = [S.pen_geom, *np.concatenate(S.finger_geoms).tolist()]
+        saved = m.geom_friction[geoms].copy()
+        m.geom_friction[geoms, 1:] = np.minimum(saved[:, 1:], RELAXED_ROLLING)
+        try:
+            mujoco.mj_step(m, d, nstep=int(relax_s / m.opt.timestep))
+        finally:
+            m.geom_friction[geoms] = saved
     mujoco.mj_step(m, d, nstep=int(settle_s / m.opt.timestep))
     return d, ctrl
