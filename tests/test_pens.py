@@ -111,7 +111,8 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     mu_own / mu_pen (the friction each contact meets: MuJoCo takes the larger of pen and pad,
     1.0 on Wuji) and 1.5 and 2 times the largest: at the description's 2 N an 8 mm pen of
     friction 1.0 lost the pen 8 s into tracking on Wuji (seeds 2000, 2001), at 4 N it
-    completed. Another pen also settles with its grip relaxed (``relax_s``). The shipped
+    completed. Another pen also settles with its grip relaxed (``relax_s``) and tries the
+    pads at three places on the fingertips (``pad_frac``). The shipped
     pen's search is untouched (its shipped grasp)."""
     from jacctl_hands.grasping import pipeline
 
@@ -119,7 +120,7 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
 
     def fake(desc, log=print, **search):
         seen.append((desc.scene.get("friction", [1.5])[0], search.get("squeeze")))
-        relaxed.append(search.get("relax_s"))
+        relaxed.append((search.get("relax_s"), search.get("pad_frac")))
         return {}
 
     monkeypatch.setattr(pipeline, "make_grasp", fake)
@@ -133,4 +134,4 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     assert seen[2] == (0.4, pytest.approx((3.0, 1.5, 4.5, 6.0)))   # meets the pads' 1.0
     assert seen[3] == (1.5, pytest.approx((2.0, 1.0, 3.0, 4.0)))
     assert seen[4] == (1.0, (5.0,))                     # --squeeze wins
-    assert relaxed == [None, 1.0, 1.0, 1.0, 1.0]
+    assert relaxed == [(None, None)] + [(1.0, (0.6, 0.45, 0.75))] * 4

@@ -95,13 +95,15 @@ class DescribedHand(MujocoHand):
         desc = cls.description_with_pen(config)
         own = cls.description_for(config)
         if desc.scene != own.scene:  # another pen: search for what it needs (pens.md)
-            from .pipeline import PEN_RELAX_S, squeezes_for_pen
+            from .pipeline import PEN_PAD_FRACS, PEN_RELAX_S, squeezes_for_pen
 
             if "squeeze" not in search:
                 search = dict(search, squeeze=squeezes_for_pen(own, desc))
             search.setdefault("relax_s", PEN_RELAX_S)
+            search.setdefault("pad_frac", PEN_PAD_FRACS)
             log(f"  another pen than the description's: squeezes {list(search['squeeze'])} N, "
-                f"the grip relaxed {search['relax_s']:g} s after the release")
+                f"the grip relaxed {search['relax_s']:g} s after the release, pads at "
+                f"{list(search['pad_frac'])} of the fingertips")
         if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
             desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})
         log(f"jacctl grasp: hand={cls.plugin_name} ({desc.name}), "

@@ -32,6 +32,8 @@ SEARCH_KEYS = {
     "delta": (0.01, "command step of the finite-difference Jacobian (rad)"),
     "max_dq": (0.05, "largest joint move of a grip pose from the grip (rad)"),
     "yaw_deg": (0.0, "turn the finished grasp about the vertical (deg)"),
+    "pad_frac": ((0.6,), "where the pads sit on the fingertips, a fraction of the way from "
+                         "the distal joint to the tip, tried in turn (1)"),
     "relax_s": (0.0, "after the release, the pen's contacts without torsional and rolling "
                      "friction this long, before the settle (s)"),
 }

@@ -117,6 +117,12 @@ def contact_friction(S: Scene, friction: float) -> float:
 #: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
 #: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
 PEN_RELAX_S = 1.0
+#: where another pen's search puts the pads, tried in turn (search ``pad_frac``): the
+#: description's place (0.6 of the way from the distal joint to the tip), then nearer the
+#: joint and nearer the tip. Which one holds changes with the pen and is not smooth in it
+#: (Wuji, 2 N, the sweep's return: 5 mm / 15 g 1.7 / 0.5 / 8.7 mm, 6 mm / 30 g 0.7 (4 N) /
+#: 2.0 / 0.1 mm at 0.6 / 0.45 / 0.75), so the search tries them rather than a rule
+PEN_PAD_FRACS = (0.6, 0.45, 0.75)
 
 
 def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
@@ -150,11 +156,17 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
-    fits = []
-    for ik_seed in p["ik_seeds"]:
-        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
+    fits = []   # the pads' place on the fingertips, then the fit's seed (search pad_frac)
+    # one place: the first candidate that passes; several: the first that passes at each
+    # place, and of those the one whose sweep came back nearest (the grip that moves least)
+    passed_at = set()
+    for frac, ik_seed in [(float(f), s) for f in p["pad_frac"] for s in p["ik_seeds"]]:
+        if frac in passed_at:
+            continue
+        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]), pad_frac=frac)
         same = any(np.allclose(ik["qpos"], q, rtol=0, atol=1e-6) for q in fits)
-        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}"
+        log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}): "
+            f"residual {ik['cost']:.3g}"
             + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else "")
             + ("; the fit of an earlier seed: skipped" if same else ""))
         if same:   # the same candidates again (the best of the starts was the same fit)
@@ -168,7 +180,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         for a in S.ids:
             base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
         for squeeze in p["squeeze"]:
-            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=float(p["relax_s"]))
+            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=float(p["relax_s"]),
+                             pad_frac=frac)
             Sq = S
             if profile != "stiff" and S.held(d):
                 Sq, d, ctrl = resettle(S, Scene(desc, sc), d, ctrl)
@@ -182,6 +195,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             rep = validate(Sk, dj)
             lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
             score = len(rep["failed"]) + lost / 1e3
+            if rep["passed"]:   # below every failed one, nearer return first
+                score = -1.0 / (1.0 + max(s["end_offset_mm"] for s in rep["sweep"]))
             log(f"    squeeze {squeeze} N: J singular values {np.round(sv, 4).tolist()} m/rad, "
                 f"failed {rep['failed'] or 'nothing'}")
             dj["validation"] = rep
@@ -189,8 +204,9 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             if best is None or score < best[0]:
                 best = (score, dj)
             if rep["passed"]:
+                passed_at.add(frac)
                 break
-        if best is not None and best[1]["validation"]["passed"]:
+        if passed_at and len(p["pad_frac"]) == 1:
             break
     if best is None:
         S, d, ctrl, squeeze = dropped

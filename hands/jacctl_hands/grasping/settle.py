@@ -70,16 +70,17 @@ RELAXED_ROLLING = 1e-4
 
 
 def settle(S: Scene, qpos, ctrl_base, squeeze: float, hold_s=1.0, settle_s=3.0,
-           relax_s: float = 0.0):
+           relax_s: float = 0.0, pad_frac: float = 0.6):
     """Squeeze the kinematically held pen, release it, let it settle. -> (data, ctrl).
 
     ``relax_s``: for that long after the release the pen's contacts (pen and fingertip
     geoms) have almost no torsional and rolling friction (:data:`RELAXED_ROLLING`), so the
     pen turns in the grip to where the squeeze holds it instead of keeping the twist the
-    fingers closed with; then the scene's friction comes back for ``settle_s``."""
+    fingers closed with; then the scene's friction comes back for ``settle_s``.
+    ``pad_frac``: where the pads the squeeze pushes from sit (:func:`~.pads.find_pads`)."""
     m = S.m
     d = S.data(qpos, ctrl_base)
-    pads = find_pads(S)
+    pads = find_pads(S, pad_frac)
     c = d.xpos[S.pen_body]
     u = d.xmat[S.pen_body].reshape(3, 3)[:, 2]
     tau = np.zeros(m.nv)

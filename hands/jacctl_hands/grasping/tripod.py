@@ -37,16 +37,17 @@ from .scene import Scene
 
 def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
               n_starts: int = 6, clearance: float = 0.002, margin: float = 0.1,
-              finger_gap: float = 0.018, order: bool = False):
+              finger_gap: float = 0.018, order: bool = False, pad_frac: float = 0.6):
     """Joint angles, grip point and pen axis of a tripod (see the module doc); ``order``:
-    the fingers' pads along the pen in the order of their first joints (no crossing)."""
+    the fingers' pads along the pen in the order of their first joints (no crossing);
+    ``pad_frac``: where each pad sits on its fingertip (:func:`~.pads.find_pads`)."""
     from scipy.optimize import least_squares  # here: importing it costs each `jacctl grasp` 0.7 s
 
     sc = dict(scene or {}, mount_pos=[0, 0, 0], mount_quat=[1, 0, 0, 0])
     S = Scene(desc, sc)
     m = S.m
     d = mujoco.MjData(m)
-    pads = find_pads(S)
+    pads = find_pads(S, pad_frac)
     jid = [int(m.actuator_trnid[a, 0]) for a in S.ids]
     allowed = set(jid)
     chains = [joint_chain(m, p.body, allowed) for p in pads]
@@ -157,7 +158,7 @@ def tripod_ik(desc: HandDescription, scene: dict | None = None, seed: int = 0,
     crossed = crossed_fingers(m, d, pads, chains, c, u)
     if crossed and not order:
         return tripod_ik(desc, scene, seed, n_starts, clearance, margin, finger_gap,
-                         order=True)
+                         order=True, pad_frac=pad_frac)
     return dict(qpos=qpos, joints=joints, grip=c, tip_dir=tip_dir, cost=float(best.cost),
                 fun=best.fun, root=root_pos, finger_dir=fingers_pos - root_pos,
                 ordered=order, crossed=crossed)
