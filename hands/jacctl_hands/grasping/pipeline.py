@@ -105,6 +105,42 @@ def resettle(S_from, S_to, d, ctrl, settle_s: float = 3.0):
     return S_to, d2, ctrl
 
 
+def contact_friction(S: Scene, friction: float) -> float:
+    """The sliding friction of a pen of ``friction`` against the scene's fingertips: MuJoCo
+    takes the larger of the two geoms' (no geom priorities here), so a pen less slippery
+    than the pads still meets the pads' friction."""
+    pads = max(float(S.m.geom_friction[g, 0]) for gs in S.finger_geoms for g in gs)
+    return max(float(friction), pads)
+
+
+#: how long another pen than the description's settles with its contacts' torsional and
+#: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
+#: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
+PEN_RELAX_S = 1.0
+#: where another pen's search puts the pads, tried in turn (search ``pad_frac``): the
+#: description's place (0.6 of the way from the distal joint to the tip), then nearer the
+#: joint and nearer the tip. Which one holds changes with the pen and is not smooth in it
+#: (Wuji, 2 N, the sweep's return: 5 mm / 15 g 1.7 / 0.5 / 8.7 mm, 6 mm / 30 g 0.7 (4 N) /
+#: 2.0 / 0.1 mm at 0.6 / 0.45 / 0.75), so the search tries them rather than a rule
+PEN_PAD_FRACS = (0.6, 0.45, 0.75)
+
+
+def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
+    """The squeezes the search tries for a pen other than the description's own: the
+    description's (chosen for its own pen) times mu_own / mu_pen, the friction each contact
+    meets (:func:`contact_friction`), so the grip's friction reserve mu f_n is the one the
+    shipped grasp has; then 1.5 and 2 times the largest of them, for what friction alone
+    does not give (docs/results.md, Pens: an 8 mm pen of friction 1.0 on Wuji held at 4 N,
+    not at 3 N, and failed the model-based circle at 6 N).
+    The description's own pen gets exactly the description's squeezes (its shipped grasp)."""
+    p = {**SEARCH, **own.search}
+    S_own, S_pen = Scene(own), Scene(pen)
+    k = contact_friction(S_own, S_own.sc["friction"][0]) / \
+        contact_friction(S_pen, S_pen.sc["friction"][0])
+    out = [round(float(s) * k, 6) for s in p["squeeze"]]
+    return (*out, round(1.5 * max(out), 6), round(2 * max(out), 6))
+
+
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     """Search, settle, grip poses, validate: the grasp file's content (best candidate).
 
@@ -120,10 +156,22 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
-    for ik_seed in p["ik_seeds"]:
-        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]))
-        log(f"  tripod (seed {ik_seed}): residual {ik['cost']:.3g}"
-            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else ""))
+    fits = []   # the pads' place on the fingertips, then the fit's seed (search pad_frac)
+    # one place: the first candidate that passes; several: the first that passes at each
+    # place, and of those the one whose sweep came back nearest (the grip that moves least)
+    passed_at = set()
+    for frac, ik_seed in [(float(f), s) for f in p["pad_frac"] for s in p["ik_seeds"]]:
+        if frac in passed_at:
+            continue
+        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]), pad_frac=frac)
+        same = any(np.allclose(ik["qpos"], q, rtol=0, atol=1e-6) for q in fits)
+        log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}): "
+            f"residual {ik['cost']:.3g}"
+            + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else "")
+            + ("; the fit of an earlier seed: skipped" if same else ""))
+        if same:   # the same candidates again (the best of the starts was the same fit)
+            continue
+        fits.append(ik["qpos"])
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
         S = Scene(stiff, sc)
@@ -132,7 +180,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         for a in S.ids:
             base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
         for squeeze in p["squeeze"]:
-            d, ctrl = settle(S, qpos, base, float(squeeze))
+            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=float(p["relax_s"]),
+                             pad_frac=frac)
             Sq = S
             if profile != "stiff" and S.held(d):
                 Sq, d, ctrl = resettle(S, Scene(desc, sc), d, ctrl)
@@ -146,6 +195,8 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             rep = validate(Sk, dj)
             lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
             score = len(rep["failed"]) + lost / 1e3
+            if rep["passed"]:   # below every failed one, nearer return first
+                score = -1.0 / (1.0 + max(s["end_offset_mm"] for s in rep["sweep"]))
             log(f"    squeeze {squeeze} N: J singular values {np.round(sv, 4).tolist()} m/rad, "
                 f"failed {rep['failed'] or 'nothing'}")
             dj["validation"] = rep
@@ -153,8 +204,9 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             if best is None or score < best[0]:
                 best = (score, dj)
             if rep["passed"]:
+                passed_at.add(frac)
                 break
-        if best is not None and best[1]["validation"]["passed"]:
+        if passed_at and len(p["pad_frac"]) == 1:
             break
     if best is None:
         S, d, ctrl, squeeze = dropped
