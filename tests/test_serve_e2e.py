@@ -65,7 +65,9 @@ def test_circle_through_the_pty_and_the_stream(tmp_path):
     assert s["status"] in ("completed", "diverged"), (s["reason"], res.stderr[-3000:])
     assert s["tracking_s"] >= 5.0
     st = s["sensor_stats"]
-    assert st["timestamps"] == "grab" and st["frames"] >= 80
+    # at least half of 8 fps over the tracking it ran (a diverged run ends early: 80 frames
+    # in 20 s of tracking, 30 in a run that diverged 7.4 s in under load)
+    assert st["timestamps"] == "grab" and st["frames"] >= 4.0 * s["tracking_s"]
     assert st["pen_seen"] >= 0.9 * st["frames"]
     o = s["orca"]
     assert o["command_to_motion_fit"] >= 0.8 and 0 < o["command_to_motion_lag_ms"] < 200
