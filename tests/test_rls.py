@@ -155,3 +155,41 @@ def test_the_limit_leaves_a_step_that_is_already_small_alone():
         est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0))
         est.update(np.array([1.0]), np.array([1.0]), MOVING)
         assert float(est.J[0, 0]) == pytest.approx(share)
+
+
+def test_a_direction_lost_after_the_excitation_relaxes_back_to_what_it_taught():
+    """A second of pairs in which the tip did not answer along y (stuck on the sheet) takes
+    J's y row away; afterwards the task moves only along x. With ``anchor`` (forgetting
+    toward the J the excitation taught, told at the start of tracking through set_timing),
+    J's y row comes back at the forgetting's rate; forgetting toward nothing leaves it lost,
+    since nothing excites it any more."""
+    from jacctl import Timing
+
+    rng = np.random.default_rng(7)
+    n = 4
+    J_true = np.array([[0.05, 0.02, -0.01, 0.03], [0.01, -0.04, 0.03, 0.02]])
+    est = make(r=1e-6, p_init=2e-4, p_floor=2e-4, forgetting=0.99, gate=0.0, anchor=True)
+    est.reset(2, n)
+    for _ in range(400):  # the excitation: every direction
+        qd = rng.normal(0, 0.05, n)
+        est.update(qd, J_true @ qd, MOVING)
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0))  # tracking starts: J_ref
+    taught = est.J.copy()
+    for _ in range(50):  # stuck: the tip does not move along y
+        qd = rng.normal(0, 0.05, n)
+        est.update(qd, J_true @ qd * np.array([1.0, 0.0]), MOVING)
+    lost = np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1])
+    x_only = np.linalg.pinv(J_true)[:, 0]  # then the task moves along x alone
+    for _ in range(500):
+        qd = x_only * rng.normal(0, 0.05)
+        est.update(qd, J_true @ qd, MOVING)
+    back = np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1])
+    assert lost < 0.5 and back > 0.8  # lost while stuck, then relaxed back toward J_ref
+    est.J_ref = None  # the same without a prior (the default): what the stick took stays lost
+    for _ in range(50):
+        qd = rng.normal(0, 0.05, n)
+        est.update(qd, J_true @ qd * np.array([1.0, 0.0]), MOVING)
+    for _ in range(500):
+        qd = x_only * rng.normal(0, 0.05)
+        est.update(qd, J_true @ qd, MOVING)
+    assert np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1]) < 0.5

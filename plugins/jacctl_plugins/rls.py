@@ -8,6 +8,7 @@ With P = diag(p), p initialised to p_init * 1 and J to zero, each gated step::
     J <- J + (xdot - J qdot) (p ⊙ qdot)^T / s
     p <- p ⊙ (1 - p ⊙ qdot ⊙ qdot / s)
     p <- clip(p, p_floor, p_init)
+    J <- J - (1 - lambda) (J - J_ref)        (with ``anchor``: forgetting toward J_ref)
 
 qdot is the command motion executed between the two captures / their interval; the
 update runs only when the measured joint velocity max_i |qdot_meas_i| exceeds ``gate``.
@@ -40,6 +41,19 @@ absorb an innovation, the separation of time scales an adaptive loop needs, and 
 follows the measured delay as the controller's gains do. ``s = max(h + r, h / step_max)``:
 1/5 at 50 Hz with no latency, 1/10 at 15 Hz one frame late, 1/15 two frames late; where r
 already keeps the step smaller (the noisier sensors) it changes nothing.
+
+**Forgetting toward what the excitation taught (``anchor``, off by default).** ``J_ref``
+is the estimate when the loop last told the timing with a J learned (at the start of
+tracking: the excitation's J). Forgetting discards old data at ``1 - lambda`` per update;
+without a prior a direction the task stops exciting drifts to wherever the newest pairs
+put it, and a task direction J loses is one the damped inverse no longer moves along, so
+it is never learned again: orca-sim's J lost its weaker direction (34 -> 0.4 mm/rad over
+20 s, in the air, seeds 1403 and 1405 with the derived step) and with it the pen or the
+accuracy (0.69 mm). With ``anchor`` what forgetting takes away relaxes toward J_ref at the
+same rate instead of toward nothing (exponential forgetting with a prior; no new rate):
+those seeds complete at 0.065-0.079 and 0.022 mm. It is off by default because the pull
+also holds J back where the true J moves with the posture: with the shipped gains it cost
+4-20 % mean xy on Shadow and Wuji (docs/results.md).
 """
 
 from __future__ import annotations
@@ -69,6 +83,8 @@ class RLSEstimator(Estimator):
                                    "(0, inf)")
         forgetting: float = param(0.999, "forgetting factor lambda", "(0, 1]")
         gate: float = param(1e-3, "min of max|qdot_meas| for an update (rad/s)", "[0, inf)")
+        anchor: bool = param(False, "forget toward the J the excitation taught (told at the "
+                             "start of tracking) instead of toward nothing")
         adapt_delays: float = param(5.0, "loop delays (period + age) J takes at least to absorb "
                                     "an innovation, so that it adapts slower than the control "
                                     "loop it feeds; 0 = no limit", "[0, inf)")
@@ -83,6 +99,7 @@ class RLSEstimator(Estimator):
             )
         self.config = config
         self._J = np.zeros((0, 0))
+        self.J_ref = None
         self.p = np.zeros(0)
         self.p_init = config.p_init or self.P_UNMEASURED
         self.p_floor = config.p_floor or self.p_init
@@ -103,6 +120,8 @@ class RLSEstimator(Estimator):
             s = max(timing.noise, c.noise_floor)
             self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
         self.step_max = self._step_max(timing.period, timing.delay)
+        if c.anchor and self._J.size and np.any(self._J):
+            self.J_ref = self._J.copy()  # what the excitation taught: J forgets toward it
 
     def _step_max(self, period: float, delay: float) -> float:
         """The largest share of an innovation one step takes: T / (adapt_delays D)."""
@@ -111,6 +130,7 @@ class RLSEstimator(Estimator):
 
     def reset(self, m: int, n: int) -> None:
         self._J = np.zeros((m, n))
+        self.J_ref: np.ndarray | None = None
         self.p = np.full(n, self.p_init)
 
     def update(self, qdot, xdot, qdot_meas) -> bool:
@@ -122,6 +142,8 @@ class RLSEstimator(Estimator):
         h = pq @ qdot  # J's own uncertainty along qdot, per axis
         s = max(h + self.r, h / self.step_max)  # the step takes at most step_max of e
         self._J += np.outer(xdot - self._J @ qdot, pq) / s
+        if self.J_ref is not None:
+            self._J -= (1.0 - c.forgetting) * (self._J - self.J_ref)
         self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), self.p_floor), self.p_init)
         return True
 
