@@ -20,7 +20,8 @@ still underestimates its weakest direction (Wuji in xyz: singular values 25, 6, 
 against a measured scale of 23 mm/rad per entry), and the first commands through that
 direction lost the pen behind a 15 Hz camera (2 of 3 seeds). The measured rule gives
 6e-5 (m/rad)^2 on Wuji, 5e-5 on fingers-only Shadow, 3.4e-4 on orca-sim, where each hand
-used to set 1e-4 by hand. ``eps >= 0`` fixes it.
+used to set 1e-4 by hand (Wuji and orca-sim still do: with their estimator steps the
+derived value did not hold, docs/hands.md). ``eps >= 0`` fixes it.
 
 then a per-joint rate clip |dq_i| <= max_rate dt, the low-pass
 dq_cmd = (1 - a) dq + a dq_cmd_prev (a = ``smoothing``, 0.2 in the paper), and
