@@ -51,9 +51,10 @@ it is never learned again: orca-sim's J lost its weaker direction (34 -> 0.4 mm/
 20 s, in the air, seeds 1403 and 1405 with the derived step) and with it the pen or the
 accuracy (0.69 mm). With ``anchor`` what forgetting takes away relaxes toward J_ref at the
 same rate instead of toward nothing (exponential forgetting with a prior; no new rate):
-those seeds complete (0.079 and 0.082 mm with no gains; 1405 with eps 1e-4: 0.022). It is off by default because the pull
-also holds J back where the true J moves with the posture: with the shipped gains it cost
-4-20 % mean xy on Shadow and Wuji (docs/results.md).
+those seeds complete (0.079 and 0.082 mm with no gains; 1405 with eps 1e-4: 0.022). It is
+off by default because the pull also holds J back where the true J moves with the
+posture: with the shipped gains it cost 4-20 % mean xy on Shadow and Wuji
+(docs/results.md).
 """
 
 from __future__ import annotations
