@@ -121,7 +121,11 @@ PEN_RELAX_S = 1.0
 #: description's place (0.6 of the way from the distal joint to the tip), then nearer the
 #: joint and nearer the tip. Which one holds changes with the pen and is not smooth in it
 #: (Wuji, 2 N, the sweep's return: 5 mm / 15 g 1.7 / 0.5 / 8.7 mm, 6 mm / 30 g 0.7 (4 N) /
-#: 2.0 / 0.1 mm at 0.6 / 0.45 / 0.75), so the search tries them rather than a rule
+#: 2.0 / 0.1 mm at 0.6 / 0.45 / 0.75), so the search tries them rather than a rule; the
+#: first place with a candidate that passes is kept (keeping the nearest return of all
+#: places instead took the 30 g pen's 0.75 grasp, which completed 3/3 where the 0.6 one
+#: lost the pen once, but an 8 mm / friction 1.0 grasp that lost the pen at 79 s where the
+#: 0.6 one completed 6 of 7 seeds)
 PEN_PAD_FRACS = (0.6, 0.45, 0.75)
 
 
@@ -157,12 +161,9 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
     fits = []   # the pads' place on the fingertips, then the fit's seed (search pad_frac)
-    # one place: the first candidate that passes; several: the first that passes at each
-    # place, and of those the one whose sweep came back nearest (the grip that moves least)
-    passed_at = set()
     for frac, ik_seed in [(float(f), s) for f in p["pad_frac"] for s in p["ik_seeds"]]:
-        if frac in passed_at:
-            continue
+        if best is not None and best[1]["validation"]["passed"]:
+            break   # the first candidate that passes (the pads' places in turn)
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]), pad_frac=frac)
         same = any(np.allclose(ik["qpos"], q, rtol=0, atol=1e-6) for q in fits)
         log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}): "
@@ -195,8 +196,6 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             rep = validate(Sk, dj)
             lost = sum(s["steps_without_full_grip"] for s in rep["sweep"])
             score = len(rep["failed"]) + lost / 1e3
-            if rep["passed"]:   # below every failed one, nearer return first
-                score = -1.0 / (1.0 + max(s["end_offset_mm"] for s in rep["sweep"]))
             log(f"    squeeze {squeeze} N: J singular values {np.round(sv, 4).tolist()} m/rad, "
                 f"failed {rep['failed'] or 'nothing'}")
             dj["validation"] = rep
@@ -204,10 +203,7 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
             if best is None or score < best[0]:
                 best = (score, dj)
             if rep["passed"]:
-                passed_at.add(frac)
                 break
-        if passed_at and len(p["pad_frac"]) == 1:
-            break
     if best is None:
         S, d, ctrl, squeeze = dropped
         dj, sv = _candidate(desc, S, d, ctrl, squeeze, p)
