@@ -134,4 +134,4 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     assert seen[2] == (0.4, pytest.approx((3.0, 1.5, 4.5, 6.0)))   # meets the pads' 1.0
     assert seen[3] == (1.5, pytest.approx((2.0, 1.0, 3.0, 4.0)))
     assert seen[4] == (1.0, (5.0,))                     # --squeeze wins
-    assert relaxed == [(None, None)] + [(1.0, (0.6, 0.45, 0.75))] * 4
+    assert relaxed == [(None, None)] + [((0.0, 1.0), (0.6, 0.45, 0.75))] * 4

@@ -102,7 +102,7 @@ class DescribedHand(MujocoHand):
             search.setdefault("relax_s", PEN_RELAX_S)
             search.setdefault("pad_frac", PEN_PAD_FRACS)
             log(f"  another pen than the description's: squeezes {list(search['squeeze'])} N, "
-                f"the grip relaxed {search['relax_s']:g} s after the release, pads at "
+                f"settles relaxed {list(search['relax_s'])} s after the release, pads at "
                 f"{list(search['pad_frac'])} of the fingertips")
         if config.actuator != "stiff":   # the pipeline's servos: the profile's (module doc)
             desc = dataclasses.replace(desc, scene={**desc.scene, "actuator": config.actuator})

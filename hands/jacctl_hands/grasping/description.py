@@ -34,8 +34,8 @@ SEARCH_KEYS = {
     "yaw_deg": (0.0, "turn the finished grasp about the vertical (deg)"),
     "pad_frac": ((0.6,), "where the pads sit on the fingertips, a fraction of the way from "
                          "the distal joint to the tip, tried in turn (1)"),
-    "relax_s": (0.0, "after the release, the pen's contacts without torsional and rolling "
-                     "friction this long, before the settle (s)"),
+    "relax_s": ((0.0,), "after the release, the pen's contacts without torsional and "
+                        "rolling friction this long, before the settle, tried in turn (s)"),
 }
 #: the search defaults
 SEARCH = {k: v for k, (v, _) in SEARCH_KEYS.items()}

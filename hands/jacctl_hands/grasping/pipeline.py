@@ -116,7 +116,10 @@ def contact_friction(S: Scene, friction: float) -> float:
 #: how long another pen than the description's settles with its contacts' torsional and
 #: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
 #: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
-PEN_RELAX_S = 1.0
+#: tried after the plain settle (0) has failed at every pad place: the plain settle first
+#: keeps the grasps it made and that completed (the example hand's 6 cm tip: relaxed
+#: first, its grasp diverged at 43.5 s where the plain one completed at 0.045 mm)
+PEN_RELAX_S = (0.0, 1.0)
 #: where another pen's search puts the pads, tried in turn (search ``pad_frac``): the
 #: description's place (0.6 of the way from the distal joint to the tip), then nearer the
 #: joint and nearer the tip. Which one holds changes with the pen and is not smooth in it
@@ -160,19 +163,23 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     S0 = Scene(desc)
     tip_offset = float(S0.sc["tip_offset"])
     best = dropped = None
-    fits = []   # the pads' place on the fingertips, then the fit's seed (search pad_frac)
-    for frac, ik_seed in [(float(f), s) for f in p["pad_frac"] for s in p["ik_seeds"]]:
+    fits = []   # (settle, fit) tried: the settle (search relax_s), the pads' place on the
+    #             fingertips (search pad_frac), then the fit's seed, each in turn
+    relaxes = p["relax_s"] if isinstance(p["relax_s"], (list, tuple)) else (p["relax_s"],)
+    for relax, frac, ik_seed in [(float(r), float(f), s) for r in relaxes
+                                 for f in p["pad_frac"] for s in p["ik_seeds"]]:
         if best is not None and best[1]["validation"]["passed"]:
-            break   # the first candidate that passes (the pads' places in turn)
+            break   # the first candidate that passes (settles and pads' places in turn)
         ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]), pad_frac=frac)
-        same = any(np.allclose(ik["qpos"], q, rtol=0, atol=1e-6) for q in fits)
-        log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}): "
-            f"residual {ik['cost']:.3g}"
+        same = any(r == relax and np.allclose(ik["qpos"], q, rtol=0, atol=1e-6)
+                   for r, q in fits)
+        log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}"
+            f"{f', grip relaxed {relax:g} s' if relax else ''}): residual {ik['cost']:.3g}"
             + (" (fitted again: the first fit crossed the fingers)" if ik["ordered"] else "")
             + ("; the fit of an earlier seed: skipped" if same else ""))
         if same:   # the same candidates again (the best of the starts was the same fit)
             continue
-        fits.append(ik["qpos"])
+        fits.append((relax, ik["qpos"]))
         pos, quat = mount_for(ik, tip_offset, float(p["tip_gap"]), float(p["tilt_deg"]))
         sc = dict(mount_pos=pos.tolist(), mount_quat=quat.tolist())
         S = Scene(stiff, sc)
@@ -181,8 +188,7 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
         for a in S.ids:
             base[a] = qpos[S.m.jnt_qposadr[S.m.actuator_trnid[a, 0]]]
         for squeeze in p["squeeze"]:
-            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=float(p["relax_s"]),
-                             pad_frac=frac)
+            d, ctrl = settle(S, qpos, base, float(squeeze), relax_s=relax, pad_frac=frac)
             Sq = S
             if profile != "stiff" and S.held(d):
                 Sq, d, ctrl = resettle(S, Scene(desc, sc), d, ctrl)

@@ -38,7 +38,7 @@ PENS = {
     "pen_friction": ("friction", 0.4, 1.5, "", "friction"),
 }
 #: version of what the grasp search makes: part of every cache key
-PIPELINE = 5
+PIPELINE = 6
 log = logging.getLogger("jacctl")
 
 
