@@ -53,7 +53,7 @@ class WebcamSource(CameraSource):
         self._offset = None
         self._last_t = -np.inf
         self.skipped = 0  # frames that arrived and were overtaken before the loop asked
-        self.reconnects = 0  # reopenings after a failed grab, of readers closed
+        self.reconnects = 0  # reopenings after a failed grab (the reader's, via _reopen)
         self._reader = None
 
     def _device(self):
@@ -119,6 +119,7 @@ class WebcamSource(CameraSource):
         if self.cap is not None:
             self.cap.release()
         self.cap = self._capture(self._device())
+        self.reconnects += self.cap is not None
         return self.cap
 
     def grab(self, region=None) -> tuple[float, np.ndarray]:
@@ -181,12 +182,10 @@ class WebcamSource(CameraSource):
     def counts(self) -> dict:
         """Frames that arrived and were overtaken before the loop asked, and how often a
         failed grab had the camera reopened (:class:`FrameReader`)."""
-        return {"frames_skipped": self.skipped, "camera_reconnects": self.reconnects
-                + (self._reader.reconnects if self._reader is not None else 0)}
+        return {"frames_skipped": self.skipped, "camera_reconnects": self.reconnects}
 
     def close(self) -> None:
         if self._reader is not None:
-            self.reconnects += self._reader.reconnects
             self._reader.stop()
             self._reader = None
         if self.cap is not None:
