@@ -108,8 +108,8 @@ def test_a_failed_grasp_is_refused_naming_the_check_and_the_pens_held(tmp_path, 
 
 def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     """The description's squeezes are for its own pen. Another pen's search gets them times
-    mu_own / mu_pen (the friction each contact meets: MuJoCo takes the larger of pen and pad,
-    1.0 on Wuji) and 1.5 and 2 times the largest: at the description's 2 N an 8 mm pen of
+    mu_own / mu_pen (the friction each contact meets: the pen's, by its geom priority) and
+    1.5 and 2 times the largest: at the description's 2 N an 8 mm pen of
     friction 1.0 lost the pen 8 s into tracking on Wuji (seeds 2000, 2001), at 4 N it
     completed. Another pen also settles with its grip relaxed (``relax_s``) and tries the
     pads at three places on the fingertips (``pad_frac``). The shipped
@@ -131,7 +131,30 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     WujiHand.make_grasp(WujiHand.Config(pen_friction=1.0), log=lambda s: None, squeeze=(5.0,))
     assert seen[0] == (1.5, None)                       # the description's own (2, 1) N
     assert seen[1] == (1.0, pytest.approx((3.0, 1.5, 4.5, 6.0)))
-    assert seen[2] == (0.4, pytest.approx((3.0, 1.5, 4.5, 6.0)))   # meets the pads' 1.0
+    assert seen[2] == (0.4, pytest.approx((7.5, 3.75, 11.25, 15.0)))  # 1.5 / 0.4 the squeeze
     assert seen[3] == (1.5, pytest.approx((2.0, 1.0, 3.0, 4.0)))
     assert seen[4] == (1.0, (5.0,))                     # --squeeze wins
     assert relaxed == [(None, None)] + [((0.0, 1.0), (0.6, 0.45, 0.75))] * 4
+
+
+def test_the_pen_s_friction_is_its_contacts_friction_and_the_paper_s_at_the_tip():
+    """MuJoCo gives a contact of two geoms of equal priority the larger friction: a pen of
+    0.4 held by Wuji's pads (1.0) met 1.0, and ``hand.pen_friction`` below the pads' did
+    nothing. The pen's geom priority makes its friction the contact's; the paper's, above
+    the pen's, keeps the sheet's friction at the tip."""
+    import mujoco
+
+    h = WujiHand(WujiHand.Config(markers=False, surface="paper"))
+    h.open(np.random.default_rng(0))
+    m, d = h.model, h.data
+    pen = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "pen")
+    paper = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "paper")
+    pads = {int(g) for c in d.contact[:d.ncon] for g in c.geom if pen in c.geom and g != pen}
+    assert pads and max(m.geom_friction[g, 0] for g in pads) == pytest.approx(1.0)
+    m.geom_friction[pen, 0] = 0.4
+    d.mocap_pos[m.body_mocapid[m.geom_bodyid[paper]]] = h.true_tip() + [0, 0, 0.0002]
+    mujoco.mj_forward(m, d)
+    fr = {frozenset(map(int, c.geom)): c.friction[0] for c in d.contact[:d.ncon]}
+    grip = [f for g, f in fr.items() if pen in g and paper not in g]
+    assert grip and all(f == pytest.approx(0.4) for f in grip)
+    assert fr[frozenset((pen, paper))] == pytest.approx(m.geom_friction[paper, 0])

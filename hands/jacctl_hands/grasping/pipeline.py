@@ -43,7 +43,7 @@ import mujoco
 import numpy as np
 
 from ..mujoco.actuators import profile_of, transfer_commands
-
+from ..mujoco.scene import DEFAULT_SCENE
 from ..rotations import mat_from_quat, mul_quat, quat_about_z
 from .description import SEARCH, HandDescription
 from .poses import command_jacobian, grip_poses
@@ -105,14 +105,6 @@ def resettle(S_from, S_to, d, ctrl, settle_s: float = 3.0):
     return S_to, d2, ctrl
 
 
-def contact_friction(S: Scene, friction: float) -> float:
-    """The sliding friction of a pen of ``friction`` against the scene's fingertips: MuJoCo
-    takes the larger of the two geoms' (no geom priorities here), so a pen less slippery
-    than the pads still meets the pads' friction."""
-    pads = max(float(S.m.geom_friction[g, 0]) for gs in S.finger_geoms for g in gs)
-    return max(float(friction), pads)
-
-
 #: how long another pen than the description's settles with its contacts' torsional and
 #: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
 #: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
@@ -135,17 +127,21 @@ PEN_PAD_FRACS = (0.6, 0.45, 0.75)
 def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
     """The squeezes the search tries for a pen other than the description's own: the
     description's (chosen for its own pen) times mu_own / mu_pen, the friction each contact
-    meets (:func:`contact_friction`), so the grip's friction reserve mu f_n is the one the
+    meets (:func:`_friction`), so the grip's friction reserve mu f_n is the one the
     shipped grasp has; then 1.5 and 2 times the largest of them, for what friction alone
     does not give (docs/results.md, Pens: an 8 mm pen of friction 1.0 on Wuji held at 4 N,
     not at 3 N, and failed the model-based circle at 6 N).
     The description's own pen gets exactly the description's squeezes (its shipped grasp)."""
     p = {**SEARCH, **own.search}
-    S_own, S_pen = Scene(own), Scene(pen)
-    k = contact_friction(S_own, S_own.sc["friction"][0]) / \
-        contact_friction(S_pen, S_pen.sc["friction"][0])
+    k = _friction(own) / _friction(pen)
     out = [round(float(s) * k, 6) for s in p["squeeze"]]
     return (*out, round(1.5 * max(out), 6), round(2 * max(out), 6))
+
+
+def _friction(desc: HandDescription) -> float:
+    """The sliding friction a description's pen meets at the pads: the pen's own, by its
+    geom priority (:data:`~jacctl_hands.mujoco.scene.PEN_PRIORITY`)."""
+    return float({**DEFAULT_SCENE, **desc.scene}["friction"][0])
 
 
 def make_grasp(desc: HandDescription, log=print, **search) -> dict:

@@ -21,8 +21,8 @@ import numpy as np
 from jacctl import JacctlError
 
 from ..mujoco.actuators import apply_profile, profile_of
-from ..mujoco.scene import (DEFAULT_SCENE, SCENE_NAMES, add_desk, add_keyframe, add_pen_sites,
-                            pen_free_qpos, set_contact_options, stiffen_servos)
+from ..mujoco.scene import (DEFAULT_SCENE, PEN_PRIORITY, SCENE_NAMES, add_desk, add_keyframe,
+                            add_pen_sites, pen_free_qpos, set_contact_options, stiffen_servos)
 from ..rotations import mat_from_quat, mul_quat
 from .description import HandDescription
 
@@ -117,7 +117,7 @@ def build_spec(desc: HandDescription, scene: dict | None = None,
     pen.add_geom(name="pen", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[R, L / 2 - R, 0],
                  condim=int(sc["condim"]), friction=np.asarray(sc["friction"], float),
                  mass=float(sc["pen_mass"]), rgba=[0.1, 0.2, 0.8, 1],
-                 contype=1, conaffinity=3)
+                 contype=1, conaffinity=3, priority=PEN_PRIORITY)
     add_pen_sites(pen, L)
     add_desk(spec, float(sc["desk_top"]))
     add_keyframe(spec, keyframe)

@@ -38,7 +38,7 @@ PENS = {
     "pen_friction": ("friction", 0.4, 1.5, "", "friction"),
 }
 #: version of what the grasp search makes: part of every cache key
-PIPELINE = 6
+PIPELINE = 7
 log = logging.getLogger("jacctl")
 
 

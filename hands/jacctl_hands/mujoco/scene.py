@@ -45,6 +45,12 @@ SCENE_KEYS = {
 DEFAULT_SCENE = {k: v for k, (v, _) in SCENE_KEYS.items() if k != "actuator"}
 #: names the scene adds; a hand model must not use them (remove or rename its own)
 SCENE_NAMES = ("pen", "pen_free", "pen_tip", "pen_top", "desk", "paper", "grasp")
+#: geom priority of the pen: a contact of the pen takes the pen's friction, condim and
+#: solver settings, not the larger of its and the finger's (MuJoCo's rule for geoms of equal
+#: priority), so ``hand.pen_friction`` below the fingertips' friction acts (before, a pen
+#: of 0.4-1.0 met Wuji's and orca-sim's pads at their 1.0). The shipped pens' (1.5, 0.01,
+#: 0.01, condim 6, default solver) are at least every finger's: their contacts are as before
+PEN_PRIORITY = 1
 
 
 def check_keys(kind: str, given: dict, known) -> None:
@@ -124,11 +130,11 @@ def add_paper(spec: mujoco.MjSpec, tip, stiffness: float = 30.0, friction: float
     keyframe's) through grip and excitation and brought up against the tip when tracking
     starts (``MujocoHand.on_phase``), as a person, or the paper's arm, sets the pen down
     after the excitation. Its friction (``friction``, sliding), not the pen's grip
-    friction, acts at the tip."""
+    friction, acts at the tip: its geom priority is above the pen's."""
     body = spec.worldbody.add_body(name="paper", mocap=True,
                                    pos=[float(tip[0]), float(tip[1]), float(tip[2]) - 0.02])
     g = body.add_geom(name="paper", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, 0.0005],
                       pos=[0, 0, -0.0005], rgba=[0.97, 0.97, 0.94, 1], condim=3,
                       friction=[friction, 0.005, 0.0001])
     g.solref = [-stiffness, -2.0 * np.sqrt(stiffness * 0.01)]
-    g.priority = 1
+    g.priority = PEN_PRIORITY + 1

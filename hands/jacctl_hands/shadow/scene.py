@@ -38,8 +38,8 @@ import numpy as np
 from jacctl import JacctlError
 
 from ..mujoco.actuators import apply_profile, profile_of
-from ..mujoco.scene import add_desk, add_keyframe, add_pen_sites, set_contact_options, \
-    stiffen_servos
+from ..mujoco.scene import PEN_PRIORITY, add_desk, add_keyframe, add_pen_sites, \
+    set_contact_options, stiffen_servos
 from ..rotations import mat_from_quat
 
 CONTROLLED = [
@@ -145,6 +145,7 @@ def build_spec(data_json=None, scene: dict | None = None) -> mujoco.MjSpec:
     g.condim = int(sc["condim"])
     g.friction = np.asarray(sc["friction"], float)
     g.mass = float(sc["pen_mass"])
+    g.priority = PEN_PRIORITY
     g.typeinertia = mujoco.mjtGeomInertia.mjINERTIA_VOLUME
     add_pen_sites(pen, L, grip=float(sc["tip_offset"]))
 
