@@ -99,6 +99,7 @@ def run(seed: int = 0, excite_s: float = 8.0, track_s: float = 20.0, T: float = 
             if J_err is None:  # the excitation is over: how good is J, and start tracking
                 J_true = arm.jacobian()
                 J_err = float(np.linalg.norm(est.J - J_true) / np.linalg.norm(J_true))
+                est.set_timing(timing)  # tracking starts: rls keeps the gains J has now
                 ctrl.reset(info, q_cmd)
                 center = x.copy()
             x_ref, xdot_ref = circle(t - excite_s, center)

@@ -157,39 +157,64 @@ def test_the_limit_leaves_a_step_that_is_already_small_alone():
         assert float(est.J[0, 0]) == pytest.approx(share)
 
 
-def test_a_direction_lost_after_the_excitation_relaxes_back_to_what_it_taught():
-    """A second of pairs in which the tip did not answer along y (stuck on the sheet) takes
-    J's y row away; afterwards the task moves only along x. With ``anchor`` (forgetting
-    toward the J the excitation taught, told at the start of tracking through set_timing),
-    J's y row comes back at the forgetting's rate; forgetting toward nothing leaves it lost,
-    since nothing excites it any more."""
+def _excite(est, J_true, rng, steps=400):
+    """The excitation (every direction), then tracking starts: the loop tells the timing."""
     from jacctl import Timing
 
-    rng = np.random.default_rng(7)
-    n = 4
-    J_true = np.array([[0.05, 0.02, -0.01, 0.03], [0.01, -0.04, 0.03, 0.02]])
-    est = make(r=1e-6, p_init=2e-4, p_floor=2e-4, forgetting=0.99, gate=0.0, anchor=True)
-    est.reset(2, n)
-    for _ in range(400):  # the excitation: every direction
-        qd = rng.normal(0, 0.05, n)
+    est.reset(*J_true.shape)
+    for _ in range(steps):
+        qd = rng.normal(0, 0.05, J_true.shape[1])
         est.update(qd, J_true @ qd, MOVING)
-    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0))  # tracking starts: J_ref
-    taught = est.J.copy()
-    for _ in range(50):  # stuck: the tip does not move along y
-        qd = rng.normal(0, 0.05, n)
-        est.update(qd, J_true @ qd * np.array([1.0, 0.0]), MOVING)
-    lost = np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1])
-    x_only = np.linalg.pinv(J_true)[:, 0]  # then the task moves along x alone
-    for _ in range(500):
-        qd = x_only * rng.normal(0, 0.05)
-        est.update(qd, J_true @ qd, MOVING)
-    back = np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1])
-    assert lost < 0.5 and back > 0.8  # lost while stuck, then relaxed back toward J_ref
-    est.J_ref = None  # the same without a prior (the default): what the stick took stays lost
-    for _ in range(50):
-        qd = rng.normal(0, 0.05, n)
-        est.update(qd, J_true @ qd * np.array([1.0, 0.0]), MOVING)
-    for _ in range(500):
-        qd = x_only * rng.normal(0, 0.05)
-        est.update(qd, J_true @ qd, MOVING)
-    assert np.linalg.norm(est.J[1]) / np.linalg.norm(taught[1]) < 0.5
+    est.set_timing(Timing(period=0.02, age=0.0, age_p95=0.0))
+
+
+J4 = np.array([[0.05, 0.02, -0.01, 0.03], [0.01, -0.04, 0.03, 0.02]])
+
+
+@pytest.mark.parametrize("anchor", ["gains", "j"])
+def test_a_gain_lost_after_the_excitation_comes_back(anchor):
+    """A second of pairs in which the tip did not answer along y (stuck on the sheet) takes
+    J's weaker gain away; afterwards the task moves only along x, which no longer excites
+    it. With ``anchor`` (gains: a singular value below the excitation's relaxes back; j: J
+    relaxes toward the excitation's J) the gain comes back at the forgetting's rate; with
+    ``off`` it stays lost, since nothing excites it any more."""
+    def run(anchor):
+        rng = np.random.default_rng(7)
+        est = make(r=1e-6, p_init=2e-4, p_floor=2e-4, forgetting=0.99, gate=0.0,
+                   anchor=anchor)
+        _excite(est, J4, rng)
+        taught = np.linalg.svd(est.J, compute_uv=False)[-1]
+        for _ in range(50):  # stuck: the tip does not move along y
+            qd = rng.normal(0, 0.05, 4)
+            est.update(qd, J4 @ qd * np.array([1.0, 0.0]), MOVING)
+        lost = np.linalg.svd(est.J, compute_uv=False)[-1] / taught
+        x_only = np.linalg.pinv(J4)[:, 0]  # then the task moves along x alone
+        for _ in range(500):
+            qd = x_only * rng.normal(0, 0.05)
+            est.update(qd, J4 @ qd, MOVING)
+        return lost, np.linalg.svd(est.J, compute_uv=False)[-1] / taught
+
+    lost, back = run(anchor)
+    assert lost < 0.5 and back > 0.8  # lost while stuck, then relaxed back
+    assert run("off")[1] < 0.5  # forgetting toward nothing: what the stick took stays lost
+
+
+def test_the_gains_anchor_follows_a_j_that_turns_with_the_posture():
+    """Where the true J turns (the posture moved the fingers) and keeps its gains, ``gains``
+    follows it as closely as no prior does; ``j`` holds the estimate back toward the
+    excitation's J (what cost Shadow and Wuji 4-20 % mean xy)."""
+    c, s_ = np.cos(0.6), np.sin(0.6)
+    turned = np.array([[c, -s_], [s_, c]]) @ J4
+
+    def err(anchor):
+        rng = np.random.default_rng(3)
+        est = make(r=1e-6, p_init=2e-4, p_floor=2e-4, forgetting=0.99, gate=0.0,
+                   anchor=anchor)
+        _excite(est, J4, rng)
+        for _ in range(600):  # tracking, every direction excited, on the turned J
+            qd = rng.normal(0, 0.05, 4)
+            est.update(qd, turned @ qd, MOVING)
+        return np.linalg.norm(est.J - turned) / np.linalg.norm(turned)
+
+    assert err("off") < 1e-3 and err("gains") < 1e-3  # converged on the turned J
+    assert err("j") > 0.02  # held 3.7 % back toward the excitation's

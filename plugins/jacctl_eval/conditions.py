@@ -28,6 +28,8 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("frozen-12s", "Frozen J, 12 s tracking", {"run": {"freeze_after": 12.0}}),
     Condition("frozen-30s", "Frozen J, 30 s tracking", {"run": {"freeze_after": 30.0}}),
     Condition("no-nullspace", "No grip regularization", {"controller": {"k_pb": 0.0}}),
+    Condition("no-anchor", "J forgets toward nothing (the excitation's gains not kept)",
+              {"estimator": {"anchor": "off"}}),
     Condition("no-plant", "Joints taken to be where they were told (plant lag not used)",
               {"run": {"plant": False}}),
     Condition("speed-1x", "Speed 1x", speed=1.0),

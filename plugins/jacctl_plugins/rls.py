@@ -8,7 +8,8 @@ With P = diag(p), p initialised to p_init * 1 and J to zero, each gated step::
     J <- J + (xdot - J qdot) (p ⊙ qdot)^T / s
     p <- p ⊙ (1 - p ⊙ qdot ⊙ qdot / s)
     p <- clip(p, p_floor, p_init)
-    J <- J - (1 - lambda) (J - J_ref)        (with ``anchor``: forgetting toward J_ref)
+    s_i <- s_i + (1 - lambda) max(s_ref_i - s_i, 0)   (``anchor`` gains, the default:
+                                             J = U diag(s) V^T, s_ref the excitation J's)
 
 qdot is the command motion executed between the two captures / their interval; the
 update runs only when the measured joint velocity max_i |qdot_meas_i| exceeds ``gate``.
@@ -42,19 +43,26 @@ follows the measured delay as the controller's gains do. ``s = max(h + r, h / st
 1/5 at 50 Hz with no latency, 1/10 at 15 Hz one frame late, 1/15 two frames late; where r
 already keeps the step smaller (the noisier sensors) it changes nothing.
 
-**Forgetting toward what the excitation taught (``anchor``, off by default).** ``J_ref``
-is the estimate when the loop last told the timing with a J learned (at the start of
-tracking: the excitation's J). Forgetting discards old data at ``1 - lambda`` per update;
-without a prior a direction the task stops exciting drifts to wherever the newest pairs
-put it, and a task direction J loses is one the damped inverse no longer moves along, so
-it is never learned again: orca-sim's J lost its weaker direction (34 -> 0.4 mm/rad over
-20 s, in the air, seeds 1403 and 1405 with the derived step) and with it the pen or the
-accuracy (0.69 mm). With ``anchor`` what forgetting takes away relaxes toward J_ref at the
-same rate instead of toward nothing (exponential forgetting with a prior; no new rate):
-those seeds complete (0.079 and 0.082 mm with no gains; 1405 with eps 1e-4: 0.022). It is
-off by default because the pull also holds J back where the true J moves with the
-posture: with the shipped gains it cost 4-20 % mean xy on Shadow and Wuji
-(docs/results.md).
+**A gain the excitation measured does not fade (``anchor``).** Forgetting discards old
+data at ``1 - lambda`` per update, and without a prior a direction the task stops exciting
+drifts to wherever the newest pairs put it. A task direction J loses is one the damped
+inverse no longer moves along, so it is never learned again: orca-sim's J lost its weaker
+direction (34 -> 0.4 mm/rad over 20 s, in the air, seeds 1403 and 1405, no gains) and with
+it the pen or the accuracy. At the start of tracking (the loop's last ``set_timing``) the
+estimator keeps the excitation's J as ``J_ref`` and its singular values ``s_ref``:
+
+* ``gains`` (the default): after each update, a singular value of J below the excitation's
+  relaxes toward it at the forgetting's own rate (``1 - lambda`` of the shortfall; no new
+  rate). Only the gains are held, not the directions: where the true J turns with the
+  posture J follows it as without a prior, and a gain lost while the tip stuck on the sheet
+  or the pen slipped comes back. Measured (docs/results.md, "J keeps the gains the
+  excitation measured", circle, judged seeds): orca-sim with no gains at all 20/20 on
+  stiff, asset and xc330 servos (stiff, ideal sensor: worst 0.117 mm against the tuned
+  gains' 0.286 without it); Shadow and Wuji unchanged (within 2 %).
+* ``j``: what forgetting removes relaxes toward the whole ``J_ref`` (exponential forgetting
+  with a prior). It also saves those seeds, but holds J back where the true J turns with
+  the posture: 4-20 % mean xy on Shadow and Wuji, one Wuji seed lost behind the camera.
+* ``off``: forgetting toward nothing (the paper's estimator).
 """
 
 from __future__ import annotations
@@ -84,8 +92,10 @@ class RLSEstimator(Estimator):
                                    "(0, inf)")
         forgetting: float = param(0.999, "forgetting factor lambda", "(0, 1]")
         gate: float = param(1e-3, "min of max|qdot_meas| for an update (rad/s)", "[0, inf)")
-        anchor: bool = param(False, "forget toward the J the excitation taught (told at the "
-                             "start of tracking) instead of toward nothing")
+        anchor: str = param("gains", "what J keeps of the excitation's (told at the start of "
+                            "tracking): gains = a singular value below the excitation's "
+                            "relaxes back at the forgetting rate; j = J relaxes toward the "
+                            "excitation's J; off = neither", choices=("gains", "j", "off"))
         adapt_delays: float = param(5.0, "loop delays (period + age) J takes at least to absorb "
                                     "an innovation, so that it adapts slower than the control "
                                     "loop it feeds; 0 = no limit", "[0, inf)")
@@ -121,8 +131,9 @@ class RLSEstimator(Estimator):
             s = max(timing.noise, c.noise_floor)
             self.r = 2.0 * s * s / ((timing.span or timing.period) * timing.period)
         self.step_max = self._step_max(timing.period, timing.delay)
-        if c.anchor and self._J.size and np.any(self._J):
-            self.J_ref = self._J.copy()  # what the excitation taught: J forgets toward it
+        if c.anchor != "off" and self._J.size and np.any(self._J):
+            self.J_ref = self._J.copy()  # what the excitation taught
+            self.s_ref = np.linalg.svd(self.J_ref, compute_uv=False)
 
     def _step_max(self, period: float, delay: float) -> float:
         """The largest share of an innovation one step takes: T / (adapt_delays D)."""
@@ -144,9 +155,19 @@ class RLSEstimator(Estimator):
         s = max(h + self.r, h / self.step_max)  # the step takes at most step_max of e
         self._J += np.outer(xdot - self._J @ qdot, pq) / s
         if self.J_ref is not None:
-            self._J -= (1.0 - c.forgetting) * (self._J - self.J_ref)
+            self._hold(1.0 - c.forgetting)
         self.p = np.minimum(np.maximum(p * (1.0 - pq * qdot / s), self.p_floor), self.p_init)
         return True
+
+    def _hold(self, rate: float) -> None:
+        """Relax what the forgetting took (``anchor``) back by ``rate``."""
+        if self.config.anchor == "j":
+            self._J -= rate * (self._J - self.J_ref)
+            return
+        U, s, Vt = np.linalg.svd(self._J, full_matrices=False)
+        short = np.maximum(self.s_ref - s, 0.0)  # a gain below the excitation's
+        if np.any(short):
+            self._J = (U * (s + rate * short)) @ Vt
 
     @property
     def J(self) -> np.ndarray:

@@ -59,17 +59,10 @@ DESCRIPTION = dict(
     # reproduces orca_sim/grasp.json exactly.
     scene=dict(pen_radius=0.015, pen_length=0.18, tip_offset=0.12, kp_scale=10.0),
     search=dict(max_dq=0.02, yaw_deg=90.0, squeeze=(8.0,), ik_seeds=(0,)),
-    gains={  # tuned here; the derived rules do not yet match them (issue 19, item 4)
-        # p in (m/rad)^2, r measured from the sensor (rls docstring). The derived constant
-        # step (p_share x J's scale^2, 3.4e-4 here, 17x this floor) let J's weaker
-        # direction collapse in the air on seed 1403 (pen lost at 64 s; this step: 6/6).
-        "estimator.rls": {"p_init": 2e-4, "p_floor": 2e-5},
-        # k_pb 3: the best tried under the ideal and both late sensors (window table in
-        # docs/hands.md; with the ideal sensor alone 3-10 all complete). eps 1e-4: the
-        # derived damping (0.01 N scale^2, 3.4e-4 here) with this step left seeds 1400 and
-        # 1401 at 0.43 and 0.22 mm (ideal), where 1e-4 gives 0.09.
-        "controller.damped-pinv": {"k_pb": 3.0, "eps": 1e-4},
-    },
+    # no gains: the derived rules (rls step from J's scale, damping from it, k_pb 0.5) with
+    # the estimator's gains anchor complete 20/20 judged seeds on stiff, asset and xc330
+    # servos where the former tuned ones (rls p 2e-4 -> 2e-5, eps 1e-4, k_pb 3) did worse
+    # (docs/results.md, "J keeps the gains the excitation measured")
 )
 
 
