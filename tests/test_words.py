@@ -8,6 +8,8 @@ from jacctl import ArmInfo
 from jacctl.arm import ArmStage
 from jacctl.page import ink_polylines, render
 from jacctl_tasks.letters import LettersTask
+from jacctl_tasks.hershey import origins
+from jacctl_tasks.paths import bbox
 
 ARM = ArmInfo(moves=True, lift=0.006, speed=0.01, settle_s=0.3, reach=0.06)
 X0 = np.array([0.01, -0.02, 0.05])
@@ -71,9 +73,26 @@ def test_the_pen_is_lifted_through_every_travel():
     assert [t0 for t0, _, _ in plan] == sorted(t0 for t0, _, _ in plan)
 
 
+def test_a_line_wider_than_the_sheet_wraps_at_a_space_or_else_between_letters():
+    """With an arm that moves the text is laid out on the sheet at its size: a line that
+    would pass the sheet's width breaks before the word that does not fit (a word wider
+    than the sheet between its letters), so the 26 capitals at 5 mm (121 mm in one line)
+    fit a 100 mm sheet in two lines."""
+    task = _task("ABCDEFGHIJKLMNOPQRSTUVWXYZ", height=0.005)
+    lo, hi = bbox(task.drawing(together=True).strokes)
+    assert hi[0] - lo[0] <= 0.1 and 0.005 * 2 < hi[1] - lo[1] < 0.005 * 3
+    at = origins("the lazy dog", lambda ch: 1.0, 2.0, width=5.0)  # unit-wide characters
+    assert [at[k] for k in (0, 4, 9)] == [(0.0, 0.0), (0.0, -2.0), (0.0, -4.0)]  # t, l, d
+    at = origins("abcdefg", lambda ch: 1.0, 2.0, width=5.0)  # a word wider than the line
+    assert [y for _, y in at] == [0.0] * 5 + [-2.0] * 2
+    no_arm = LettersTask(LettersTask.Config(text="ABCDEFGHIJKLMNOPQRSTUVWXYZ"))
+    lo, hi = bbox(no_arm.drawing(together=True).strokes)  # without an arm: one line
+    assert hi[0] - lo[0] > 0.1
+
+
 def test_a_text_that_does_not_fit_the_sheet_is_refused_in_one_line():
-    with pytest.raises(jacctl.JacctlError) as ei:
-        _task("a long line of words", height=0.008, sheet=(0.05, 0.05))
+    with pytest.raises(jacctl.JacctlError) as ei:  # four lines of 8 mm on a 2 cm sheet
+        _task("a long line of words", height=0.008, sheet=(0.05, 0.02))
     assert "\n" not in str(ei.value) and "sheet" in str(ei.value)
     with pytest.raises(jacctl.JacctlError) as ei:  # a letter beyond the fingers' reach
         _task("ab", height=0.02, fit="refuse")

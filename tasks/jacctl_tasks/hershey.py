@@ -7,7 +7,10 @@ advance ``char_width`` from ``left_offset``. At cap height ``H`` (m) a point map
     x = pen_x + (gx - left_offset) H / 21,     y = line_y + (9 - gy) H / 21
 
 (y up, the baseline at 0); the pen then advances by ``char_width H / 21`` (a space by the
-space glyph's). A line break moves to x = 0 and down ``LINE_PITCH * H``. Each glyph is one
+space glyph's). A line break moves to x = 0 and down ``LINE_PITCH * H``; given a ``width``
+(the sheet's, with an arm that moves) a line that would pass it breaks at the space before
+the word that does not fit, or between letters in a word wider than the line
+(:func:`origins`). Each glyph is one
 placement unit (a group of its strokes, labelled ``"{index}:{char}"``), so an arm can step
 the hand from letter to letter.
 
@@ -73,21 +76,47 @@ class Font:
     def advance(self, ch: str, height: float) -> float:
         return self.glyph(ch).char_width * height / CAP_UNITS
 
-    def layout(self, text: str, height: float, together: bool = True) -> list[list[Stroke]]:
+    def layout(self, text: str, height: float, together: bool = True,
+               width: float = np.inf) -> list[list[Stroke]]:
         """One group of strokes per written character of ``text`` (spaces and line breaks
-        only move the pen); ``together`` False puts every glyph at the origin."""
-        groups, x, y = [], 0.0, 0.0
-        for i, ch in enumerate(text):
-            if ch == "\n":
-                x, y = 0.0, y - LINE_PITCH * height
-                continue
-            o = (x, y) if together else (0.0, 0.0)
-            if ch != " ":
-                st = self.strokes(ch, height, o, f"{i}:{ch}")
+        only move the pen), in lines no wider than ``width`` (m); ``together`` False puts
+        every glyph at the origin."""
+        groups = []
+        at = origins(text, lambda ch: self.advance(ch, height), LINE_PITCH * height, width)
+        for i, (ch, o) in enumerate(zip(text, at)):
+            if ch not in " \n":
+                st = self.strokes(ch, height, o if together else (0.0, 0.0), f"{i}:{ch}")
                 if st:
                     groups.append(st)
-            x += self.advance(ch, height)
         return groups
+
+
+def origins(text: str, advance, pitch: float, width: float = np.inf) -> list[tuple]:
+    """Where each character of ``text`` starts (x, y), written left to right in lines
+    ``pitch`` apart: a newline starts the next line, and so does a line that would pass
+    ``width``: at the space before a word that does not fit on it, or, for a word wider
+    than a whole line, before the letter that would pass it. ``advance(ch)``: how far
+    ``ch`` moves the pen."""
+    out, x, y = [], 0.0, 0.0
+    for i, ch in enumerate(text):
+        if ch == "\n" or (ch == " " and x > 0 and x + advance(" ") + _word(text, i + 1, advance)
+                          > width >= _word(text, i + 1, advance)):
+            out.append((x, y))
+            x, y = 0.0, y - pitch
+            continue
+        if ch != " " and x > 0 and x + advance(ch) > width:
+            x, y = 0.0, y - pitch
+        out.append((x, y))
+        x += advance(ch)
+    return out
+
+
+def _word(text: str, i: int, advance) -> float:
+    """The width of the word that starts at ``text[i]``."""
+    w = 0.0
+    while i < len(text) and text[i] not in " \n":
+        w, i = w + advance(text[i]), i + 1
+    return w
 
 
 def font(name: str) -> Font:

@@ -233,22 +233,25 @@ class LettersTask(PathTask):
         super().__init__(config)
 
     def drawing(self, together: bool | None = None) -> Drawing:
+        """The text as glyph groups; laid out side by side (``together``) in lines that
+        wrap at the sheet's width when an arm that moves places the letters on it."""
         c = self.config
         together = c.layout != "inplace" if together is None else together
+        moving = self.arm is not None and self.arm.moves
+        width = float(c.sheet[0]) if moving and len(c.sheet) == 2 else np.inf
         if self.font is not None:
-            return Drawing(self.font.layout(self.text, c.height, together), together=together)
-        groups, x, y = [], 0.0, 0.0
-        for i, ch in enumerate(self.text):
-            if ch == "\n":
-                x, y = 0.0, y - hershey.LINE_PITCH * c.height
-                continue
-            if ch == " ":
-                x += (0.6 + c.spacing) * c.height
-                continue
-            ch = ch.upper()
-            o = (x, y) if together else (0.0, 0.0)
-            groups.append([glyph_stroke(ch, c.height, o, f"{i}:{ch}")])
-            x += (glyph_width(ch) + c.spacing) * c.height
+            return Drawing(self.font.layout(self.text, c.height, together, width),
+                           together=together)
+
+        def advance(ch):
+            return ((0.6 if ch == " " else glyph_width(ch.upper())) + c.spacing) * c.height
+
+        groups = []
+        at = hershey.origins(self.text, advance, hershey.LINE_PITCH * c.height, width)
+        for i, (ch, o) in enumerate(zip(self.text, at)):
+            if ch not in " \n":
+                groups.append([glyph_stroke(ch.upper(), c.height, o if together else (0, 0),
+                                            f"{i}:{ch.upper()}")])
         return Drawing(groups, together=together)
 
     def _timeline(self, x0, reach):
