@@ -97,6 +97,9 @@ def _status(server, t0) -> str:
               help="diagnostic: paint each frame's index into its bottom-left edge and "
                    "write frames.csv (index, sim and monotonic capture time, ready, sent) "
                    "to the folder at exit")
+@click.option("--charuco", is_flag=True,
+              help="hold the calibration board (jacctl markers --charuco) up to the webcam, "
+                   "a new pose every second, for jacctl calibrate camera --device URL")
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
 @click.option("--max-lag", default=1.0, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
@@ -109,7 +112,7 @@ def _status(server, t0) -> str:
 @click.option("--status-every", default=5.0, show_default=True,
               help="status line interval (s); 0 = none")
 def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window, camera_nice,
-          delay, frame_log, http_port, max_lag,
+          delay, frame_log, charuco, http_port, max_lag,
           torque_off, faults, duration, seed, status_every):
     """A virtual ORCA hand: orca-sim's physics in real time behind a Dynamixel bus on a
     pseudo-terminal, and its desk camera as an MJPEG webcam. Prints `connect: ...`, the
@@ -123,7 +126,7 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
         folder.mkdir(parents=True, exist_ok=True)
         server = Server(hand_name, sets, folder, width, height, fps, noise, blur, look,
                         http_port, fault, torque_off, seed, window, camera_nice, delay,
-                        frame_log)
+                        frame_log, charuco)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
@@ -133,6 +136,9 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
 
     signal.signal(signal.SIGTERM, _term)
     click.echo("connect: " + " ".join(server.connect_options()), err=False)
+    if charuco:
+        click.echo(f"calibrate: --device {server.stream_url} (the truth: "
+                   f"{server.intrinsics})", err=False)
     sys.stdout.flush()
     t0 = time.monotonic()
     if fault["kill_at"] >= 0:

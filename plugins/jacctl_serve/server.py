@@ -50,7 +50,8 @@ def lay_board_square(model) -> float:
 class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
-                 camera_nice: int = 0, delay: float = 0.0, frame_log: bool = False):
+                 camera_nice: int = 0, delay: float = 0.0, frame_log: bool = False,
+                 charuco: bool = False):
         import sys
 
         import mujoco
@@ -94,7 +95,8 @@ class Server:
         self.cam = Webcam(self.plant, g["camera"]["name"], width, height, fps, noise, blur,
                           groups, freeze_at=fault["freeze_at"], slow_at=fault["slow_at"],
                           slow_rate=fault["slow_rate"], seed=seed, window=window,
-                          nice=camera_nice, delay=delay, stamp_frames=frame_log)
+                          nice=camera_nice, delay=delay, stamp_frames=frame_log,
+                          charuco=charuco)
         self.frame_log = frame_log
         try:
             self.cam.start()
@@ -123,7 +125,7 @@ class Server:
         opts = {
             "hand.port": self.port.path, "hand.folder": str(self.folder),
             "sensor.source": "webcam",
-            "sensor.device": f"http://127.0.0.1:{self.http_port}/stream.mjpg",
+            "sensor.device": self.stream_url,
             "sensor.width": self.width, "sensor.height": self.height,
             "sensor.rate": f"{self.fps:g}", "sensor.latency": f"{self.latency:.3f}",
             "sensor.intrinsics": str(self.intrinsics),
@@ -139,6 +141,10 @@ class Server:
                 opts.update({f"{kind}.{f}": f"{v:g}" for f, v in fields.items()
                              if key.split(".")[1] in DEFAULT_PLUGINS[kind]})
         return [f"--set {k}={v}" for k, v in opts.items()]
+
+    @property
+    def stream_url(self) -> str:
+        return f"http://127.0.0.1:{self.http_port}/stream.mjpg"
 
     def run(self, max_lag: float) -> None:
         from .bus import _priority

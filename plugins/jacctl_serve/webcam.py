@@ -28,6 +28,9 @@ board and the far part of the hand are then the first frame's (they do not move 
 ``refresh_every`` renders every n-th frame in full); the pen, its marker and the fingers
 holding it are live. ``window=0``: every frame in full.
 
+Calibration (``charuco``, ``serve --charuco``): a ChArUco board held up in front of the
+scene in a sequence of poses (:mod:`.board`), for `jacctl calibrate camera --device URL`.
+
 Faults: ``freeze_at`` (no frames from then on; the connection stays open), ``slow_at`` /
 ``slow_rate`` (the rate drops, e.g. to 5 fps).
 """
@@ -52,7 +55,8 @@ class Webcam:
                  noise: float, blur: float, geomgroup=None, quality: int = 90,
                  freeze_at: float = -1.0, slow_at: float = -1.0, slow_rate: float = 5.0,
                  seed: int = 0, nice: int = 0, window: int = 448,
-                 refresh_every: int = 0, delay: float = 0.0, stamp_frames: bool = False):
+                 refresh_every: int = 0, delay: float = 0.0, stamp_frames: bool = False,
+                 charuco: bool = False):
         self.plant, self.camera = plant, camera
         self.width, self.height, self.rate = width, height, rate
         self.noise, self.blur, self.geomgroup, self.quality = noise, blur, geomgroup, quality
@@ -63,6 +67,7 @@ class Webcam:
         self.cond = threading.Condition()
         self.frames: deque = deque(maxlen=8)  # finished (index, capture time, jpeg), oldest first
         self.delay, self.stamp_frames = delay, stamp_frames
+        self.charuco, self.board = charuco, None  # a calibration board held up (board.py)
         self.log: dict[int, list] = {}  # index -> [sim t, capture, ready, sent, late]
         self.dropped = 0  # finished after their send time: never sent
         self.stop = threading.Event()
@@ -100,6 +105,10 @@ class Webcam:
             self.ready.set()
             return
         self.K = src.intrinsics[0]
+        if self.charuco:
+            from .board import HeldBoard
+
+            self.board = HeldBoard(self.K, (self.width, self.height))
         self._marker(src)
         n = min(self.window, self.width, self.height)
         crop = _renderer(self.plant.model, n, n) if self.window > 0 else None
@@ -146,6 +155,8 @@ class Webcam:
                 img = bg.copy()
                 img[y0:y0 + h, x0:x0 + w] = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
                 self.windows += 1
+            if self.board is not None:
+                img = self.board.paint(img, t_cap - t0)
             img = src.degrade(img)
             if self.stamp_frames:
                 paint_index(img, k)
