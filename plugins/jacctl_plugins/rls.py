@@ -58,7 +58,7 @@ estimator keeps the excitation's J as ``J_ref`` and its singular values ``s_ref`
   or the pen slipped comes back. Measured (docs/results.md, "J keeps the gains the
   excitation measured", circle, judged seeds): orca-sim with no gains at all 20/20 on
   stiff, asset and xc330 servos (stiff, ideal sensor: worst 0.117 mm against the tuned
-  gains' 0.286 without it); Shadow and Wuji unchanged (within 2 %).
+  gains' 0.286 without it); Shadow and Wuji unchanged (means within 2 %).
 * ``j``: what forgetting removes relaxes toward the whole ``J_ref`` (exponential forgetting
   with a prior). It also saves those seeds, but holds J back where the true J turns with
   the posture: 4-20 % mean xy on Shadow and Wuji, one Wuji seed lost behind the camera.
