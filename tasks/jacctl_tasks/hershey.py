@@ -99,12 +99,17 @@ def origins(text: str, advance, pitch: float, width: float = np.inf) -> list[tup
     ``ch`` moves the pen."""
     out, x, y = [], 0.0, 0.0
     for i, ch in enumerate(text):
-        if ch == "\n" or (ch == " " and x > 0 and x + advance(" ") + _word(text, i + 1, advance)
-                          > width >= _word(text, i + 1, advance)):
+        if ch == "\n":
             out.append((x, y))
             x, y = 0.0, y - pitch
             continue
-        if ch != " " and x > 0 and x + advance(ch) > width:
+        if ch == " ":
+            w = _word(text, i + 1, advance)
+            if x > 0 and x + advance(" ") + w > width >= w:  # the next word fits a line only
+                out.append((x, y))
+                x, y = 0.0, y - pitch
+                continue
+        elif x > 0 and x + advance(ch) > width:  # a word wider than a line: break inside it
             x, y = 0.0, y - pitch
         out.append((x, y))
         x += advance(ch)
