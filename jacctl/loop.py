@@ -336,7 +336,7 @@ class Loop:
             x_e = np.asarray(m.x if m.raw is None else m.raw, float) - base  # J learns from
             if m.valid:
                 meter.age(age)
-                meter.tip(m.t, x_e, consecutive=pair_ok)
+                meter.tip(m.t, x_e[axes], consecutive=pair_ok)  # the axes J and r are for
             pair_ok = pair_ok and bool(np.all(np.isfinite(x_e)))
             if not m.valid or age > cfg.stale_s:
                 misses += 1

@@ -251,7 +251,11 @@ class TimingMeter:
     independent noise of standard deviation s per axis, ``res`` has spread
     ``s sqrt(1 + a^2 + b^2)`` (``1.22 s`` at even spacing) plus the path's curvature over two
     frames (a 1 mm/s circle of 2.5 mm radius: 0.01 um at 15 Hz), so
-    ``s = 1.4826 median(|res| / sqrt(1 + a^2 + b^2))`` over all axes (robust to outliers).
+    ``s = 1.4826 median(|res| / sqrt(1 + a^2 + b^2))`` over the axes given (robust to
+    outliers). The loop gives the task axes, the ones J maps to and ``rls``'s r is for: a
+    camera is often quieter in depth than across (orca-sim's desk camera: 72 and 51 um in x
+    and y, 25 um in z), and all three axes put its noise at 44 um where the xy task's was
+    ~62 um.
     """
 
     def __init__(self, period: float, keep: int = 2000, jump_periods: float = 10.0,

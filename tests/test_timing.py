@@ -211,3 +211,23 @@ def test_gate_keeps_gross_outliers_out_of_control_and_estimation():
     ungated, off = _tracked_error(0.03, outlier_gate=0.0)
     assert off.timing["frames_rejected"] == 0
     assert off.status == "diverged" or ungated > 2 * gated  # what the outliers do unguarded
+
+
+class DepthQuiet(GroundTruthSensor):
+    """A camera far noisier across than in depth: 100 um per axis in x and y, 1 um in z."""
+
+    def read(self):
+        m = super().read()
+        rng = self._aniso = getattr(self, "_aniso", np.random.default_rng(4))
+        return dataclasses.replace(m, x=m.x + rng.normal(0.0, [1e-4, 1e-4, 1e-6]))
+
+
+def test_the_tip_noise_is_measured_on_the_task_axes():
+    """An xy task's J and rls's r concern the x and y of the tip: a camera quieter in depth
+    (orca-sim's desk camera: 72 / 51 um across, 25 um in z) must not pull the measured noise
+    down. Measured over all three axes, 100 um across and 1 um in depth read as ~60 um."""
+    hand = LinearHand()  # task axes xy
+    sensor = DepthQuiet(DepthQuiet.Config(rate=30.0, noise=0.0))
+    run = RunConfig(seed=1, settle_s=1.0, sweep_s=4.0, excite_settle_s=0.0, duration=5.0)
+    out = Loop(hand, sensor, RLSEstimator(), DampedPinvController(), CircleTask(), run).run()
+    assert out.timing["tip_noise_m"] == pytest.approx(1e-4, rel=0.15)
