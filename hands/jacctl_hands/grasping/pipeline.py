@@ -106,11 +106,12 @@ def resettle(S_from, S_to, d, ctrl, settle_s: float = 3.0):
 
 
 #: how long another pen than the description's settles with its contacts' torsional and
-#: rolling friction off (search ``relax_s``, :func:`~.settle.settle`): Wuji's 5 mm / 15 g
-#: pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with
-#: tried after the plain settle (0) has failed at every pad place: the plain settle first
-#: keeps the grasps it made and that completed (the example hand's 6 cm tip: relaxed
-#: first, its grasp diverged at 43.5 s where the plain one completed at 0.045 mm)
+#: rolling friction off (search ``relax_s``, :func:`~.settle.settle`), tried in turn: Wuji's
+#: 5 mm / 15 g pen at 2 N came back from the sweep 4.3-4.7 mm off without, 1.5-1.7 mm with.
+#: The relaxed settle is tried only after the plain one (0) has failed at every pad place:
+#: the plain settle first keeps the grasps it made and that completed (the example hand's
+#: 6 cm tip: relaxed first, its grasp diverged at 43.5 s where the plain one completed at
+#: 0.045 mm)
 PEN_RELAX_S = (0.0, 1.0)
 #: where another pen's search puts the pads, tried in turn (search ``pad_frac``): the
 #: description's place (0.6 of the way from the distal joint to the tip), then nearer the
@@ -161,12 +162,16 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     best = dropped = None
     fits = []   # (settle, fit) tried: the settle (search relax_s), the pads' place on the
     #             fingertips (search pad_frac), then the fit's seed, each in turn
+    iks = {}    # (pads' place, seed) -> the tripod fit, which does not depend on the settle
     relaxes = p["relax_s"] if isinstance(p["relax_s"], (list, tuple)) else (p["relax_s"],)
     for relax, frac, ik_seed in [(float(r), float(f), s) for r in relaxes
                                  for f in p["pad_frac"] for s in p["ik_seeds"]]:
         if best is not None and best[1]["validation"]["passed"]:
             break   # the first candidate that passes (settles and pads' places in turn)
-        ik = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]), pad_frac=frac)
+        if (frac, ik_seed) not in iks:
+            iks[frac, ik_seed] = tripod_ik(desc, seed=ik_seed, n_starts=int(p["ik_starts"]),
+                                           pad_frac=frac)
+        ik = iks[frac, ik_seed]
         same = any(r == relax and np.allclose(ik["qpos"], q, rtol=0, atol=1e-6)
                    for r, q in fits)
         log(f"  tripod (seed {ik_seed}{'' if frac == 0.6 else f', pads at {frac:g}'}"
