@@ -6,7 +6,14 @@ it back each time. Moves are ramped at the hand's own rate limit
 (``HandInfo.max_rate``) with the loop's safety guard, and the command is re-sent
 every poll, as the control loop does. A joint passes when
 
-* it arrives: it moves by what it was commanded to, within tolerance, after the move out,
+* it arrives: after the move out it reads, within tolerance, either where the commanded
+  motion puts it from where it sat at the grip (still loaded as there) or at its command
+  (a move away from the pen releases the squeeze: Wuji's index and middle MCP flexion sit
+  0.02 rad short under the grip and read their command once moved 0.05 rad off the pen),
+  and it moved toward the command by the tolerance (or half the amplitude), so that a
+  dead joint sitting near the target by its offset does not pass; a move stopped by the
+  pen or a neighbouring finger fails as a hardstop does (Wuji's middle_mcp_abd, 0.026
+  rad short of a 0.05 rad move toward the middle finger's more open side),
 * it returns: it reads where it read at the grip pose, within tolerance, after the move back,
 * nothing else moved: every other joint stays within tolerance of where it was
   (this catches a joint-name or joint-order mix-up at the driver edge).
@@ -131,10 +138,14 @@ def run_check(hand: Hand, amplitude: float, tolerance: float, settle_s: float,
         q_cmd, q_back = move(hand, info, q_cmd, base, tolerance, settle_s, [j], offset)
         others = np.delete(np.arange(info.n), j)
         cross = float(np.max(np.abs(q_out[others] - q_base[others]), initial=0.0))
-        err = float((q_out[j] - q_base[j]) - (target[j] - base[j]))
+        # arrived: loaded as at the grip (moved by the command from where it sat), or
+        # unloaded (a move away from the pen releases the squeeze: at its command)
+        err = min(float((q_out[j] - q_base[j]) - (target[j] - base[j])),
+                  float(q_out[j] - target[j]), key=abs)
         back = float(q_back[j] - q_base[j])
+        moved = sign * float(q_out[j] - q_base[j])  # toward the command: not a dead joint
         ok = abs(err) <= tolerance and abs(back) <= tolerance and cross <= tolerance \
-            and abs(offset[j]) <= amplitude
+            and abs(offset[j]) <= amplitude and moved >= min(tolerance, a / 2)
         rows.append(dict(joint=name, start=float(q_start[j]), at_grip=float(offset[j]),
                          commanded=float(target[j]), measured=float(q_out[j]), error=err,
                          back=back, crosstalk=cross, passed=ok))

@@ -201,3 +201,39 @@ def test_check_measures_motion_from_where_the_squeezed_joints_sit():
     at_grip, err, verdict = (float(rows["thumb_mcp"][2]), float(rows["thumb_mcp"][5]),
                              rows["thumb_mcp"][-1])
     assert abs(at_grip) > 0.02 and abs(err) <= 0.02 and verdict == "ok", res.output
+
+
+def _pen_hand(dead: bool):
+    """``fakes.LinearHand``'s joints (grip command 0, range +-1: the check moves them +),
+    joint 0 commanded into a pen that holds it at +0.025 (it reads at least that) and,
+    with ``dead``, joint 1 never moving from +0.04 (a dead servo that happens to sit 0.04
+    above its grip command, 0.01 from the check's target)."""
+    from fakes import LinearHand
+
+    class PenHand(LinearHand):
+        def read(self):
+            q = self.q.copy()
+            q[0] = max(q[0], 0.025)
+            if dead:
+                q[1] = 0.04
+            return q, np.zeros_like(q)
+
+    return PenHand()
+
+
+@pytest.mark.parametrize("dead", [False, True])
+def test_check_passes_a_joint_that_unloads_and_fails_a_dead_one(dead):
+    """A joint squeezed into the pen moves off it to its command (the move releases the
+    load: read at the command, not at the command plus the grip's offset) and passes; a
+    dead joint whose offset puts it near the target does not pass."""
+    from jacctl.check import run_check
+
+    hand = _pen_hand(dead)
+    hand.open(np.random.default_rng(0))
+    ok, rows = run_check(hand, amplitude=0.05, tolerance=0.02, settle_s=0.2,
+                         echo=lambda s: None)
+    by = {r["joint"]: r for r in rows}
+    assert by["j0"]["at_grip"] == pytest.approx(0.025)  # squeezed 0.025 into the pen
+    assert by["j0"]["passed"] and abs(by["j0"]["error"]) < 1e-9  # at its command once off
+    assert by["j1"]["passed"] is (not dead)
+    assert ok is (not dead)
