@@ -45,3 +45,57 @@ def test_the_board_changes_pose_every_hold_and_stays_in_the_frame():
         seen.add(tuple(np.round(held.pose(t + 0.1)[1], 4)))
     assert len(seen) == len(POSES)
     assert held.pose(0.1)[1] == pytest.approx(held.pose(0.4)[1])
+
+
+def test_pivot_calibration_on_the_virtual_hand_finds_the_scenes_tip_offset():
+    """`jacctl serve --pivot`'s pen, turned about its tip through the pose sequence and
+    rendered by the desk camera as the webcam renders it, calibrated as `jacctl calibrate
+    tip` does: the tip offset the scene's marker geometry says (191 mm from the marker on
+    orca-sim), within 1 mm, the tip held still within 0.5 mm. A pose not about the tip
+    (a pivot point that moved) would leave residuals of millimetres and another offset."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from jacctl import api
+    from jacctl_plugins.aruco.calib import pivot_calibration, poses_from_images
+    from jacctl_plugins.aruco.camera import MujocoCameraSource
+    from jacctl_plugins.aruco.detect import Layout
+    from jacctl_plugins.aruco.sensor import model_geometry
+    from jacctl_serve.pivot import POSES, Pivot
+
+    hand = api.build(api.plan({"hand": "orca-sim"}, sets={"hand": {"markers": True}}))["hand"]
+    hand.open(np.random.default_rng(0))
+    g = model_geometry(hand.model)
+    pivot = Pivot(hand)
+    tip0 = hand.data.site_xpos[hand.tip_id].copy()
+    cam = MujocoCameraSource(hand, g["camera"]["name"], 1280, 720, 3.0, 0.7,
+                             np.random.default_rng(0), gray=True,
+                             geomgroup=g["camera"].get("geomgroup"))
+    cam.open()
+    views = []
+    try:
+        for k in range(len(POSES)):
+            pivot.apply(hand.model, hand.data, (k + 0.5) * pivot.hold)
+            assert np.allclose(hand.data.site_xpos[hand.tip_id], tip0, atol=1e-9)
+            views.append(cam.grab()[1])
+        K, dist = cam.intrinsics
+    finally:
+        cam.close()
+    lay = Layout.printed(g["dictionary"], pen_id=g["pen"]["id"], pen_size=g["pen"]["size"])
+    Rs, ts = poses_from_images(views, lay, K, dist)
+    p, _, res = pivot_calibration(Rs, ts)
+    assert len(Rs) >= 6
+    assert np.linalg.norm(p - np.asarray(g["pen"]["tip_offset"])) < 1e-3
+    assert res < 5e-4
+
+
+def test_calibrate_tip_takes_one_source():
+    from click.testing import CliRunner
+
+    from jacctl_plugins.aruco.commands import calibrate_tip_cmd
+
+    r = CliRunner()
+    res = r.invoke(calibrate_tip_cmd, ["--device", "0", "--poses", "x.json", "--out", "t.json"])
+    assert res.exit_code != 0 and "give one of --images or --device" in str(res.exception)
+    res = r.invoke(calibrate_tip_cmd, ["--device", "0", "--out", "t.json"])
+    assert res.exit_code != 0 and "--device needs --intrinsics" in str(res.exception)

@@ -100,6 +100,9 @@ def _status(server, t0) -> str:
 @click.option("--charuco", is_flag=True,
               help="hold the calibration board (jacctl markers --charuco) up to the webcam, "
                    "a new pose every second, for jacctl calibrate camera --device URL")
+@click.option("--pivot", is_flag=True,
+              help="stop the physics and turn the pen about its tip, a new pose every 0.6 s, "
+                   "for jacctl calibrate tip --device URL")
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
 @click.option("--max-lag", default=1.0, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
@@ -112,7 +115,7 @@ def _status(server, t0) -> str:
 @click.option("--status-every", default=5.0, show_default=True,
               help="status line interval (s); 0 = none")
 def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window, camera_nice,
-          delay, frame_log, charuco, http_port, max_lag,
+          delay, frame_log, charuco, pivot, http_port, max_lag,
           torque_off, faults, duration, seed, status_every):
     """A virtual ORCA hand: orca-sim's physics in real time behind a Dynamixel bus on a
     pseudo-terminal, and its desk camera as an MJPEG webcam. Prints `connect: ...`, the
@@ -121,12 +124,14 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
+        if charuco and pivot:
+            raise JacctlError("--charuco and --pivot: one calibration at a time")
         fault = parse_faults(faults)
         folder = Path(folder) if folder else Path(tempfile.mkdtemp(prefix="jacctl-serve-"))
         folder.mkdir(parents=True, exist_ok=True)
         server = Server(hand_name, sets, folder, width, height, fps, noise, blur, look,
                         http_port, fault, torque_off, seed, window, camera_nice, delay,
-                        frame_log, charuco)
+                        frame_log, charuco, pivot)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
@@ -139,6 +144,9 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
     if charuco:
         click.echo(f"calibrate: --device {server.stream_url} (the truth: "
                    f"{server.intrinsics})", err=False)
+    if pivot:
+        click.echo(f"calibrate: --device {server.stream_url} --intrinsics "
+                   f"{server.intrinsics} (the truth: {server.tip})", err=False)
     sys.stdout.flush()
     t0 = time.monotonic()
     if fault["kill_at"] >= 0:

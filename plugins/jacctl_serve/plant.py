@@ -25,6 +25,9 @@ A non-zero Profile Velocity ramps the goal at that motor speed. Present position
 velocity (0.229 rpm) and current (mA, the actuator force on the same 300 mA scale) are
 computed from the state when a read is answered.
 
+With ``pivot`` set (``serve --pivot``, :mod:`.pivot`) the physics stops and the pen alone
+is posed about its tip, for `jacctl calibrate tip`.
+
 Time: :meth:`Plant.run` steps the physics against the wall clock (``mj_step`` releases
 the GIL; the bus and the camera run beside it) and stops with one line when it falls
 more than ``max_lag`` s behind (:class:`FellBehind`).
@@ -114,6 +117,7 @@ class Plant:
             self._apply(s)
         self.stats = dict(steps=0, behind_max_s=0.0, step_s=0.0)
         self.t_wall0 = self.t_wall_end = None
+        self.pivot = None  # a pivot.Pivot: the pen posed about its tip instead of physics
 
     # ------------------------------------------------------------ mapping
     def _q(self, mid: int) -> float:
@@ -237,8 +241,12 @@ class Plant:
             n = min(n, 5)  # the bus waits for the lock: keep each hold short
             t0 = time.perf_counter()
             with self.lock:
-                self._profile(dt * n)
-                mujoco.mj_step(m, d, nstep=n)
+                if self.pivot is not None:  # serve --pivot: the pen posed, time goes on
+                    d.time += dt * n
+                    self.pivot.apply(m, d, float(d.time) - t_sim0)
+                else:
+                    self._profile(dt * n)
+                    mujoco.mj_step(m, d, nstep=n)
             self.stats["step_s"] += time.perf_counter() - t0
             self.stats["steps"] += n
 

@@ -51,7 +51,7 @@ class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
                  camera_nice: int = 0, delay: float = 0.0, frame_log: bool = False,
-                 charuco: bool = False):
+                 charuco: bool = False, pivot: bool = False):
         import sys
 
         import mujoco
@@ -77,6 +77,10 @@ class Server:
             garble_from=fault["garble_from"], unplug_at=fault["unplug_at"], seed=seed))
         if not torque_off:  # holding the pen, as the last run left it
             self.plant.hold_grasp()
+        if pivot:  # the pen turned about its tip for jacctl calibrate tip (pivot.py)
+            from .pivot import Pivot
+
+            self.plant.pivot = Pivot(self.hand)
         self.port = PtyPort(self.bus, self.plant.lock)
         self.folder = folder
         write_hand_files(folder, self.plant, self.port.path, core)

@@ -77,28 +77,43 @@ def calibrate_camera_cmd(images, device, width, height, frames, interval, square
               help="folder of images of the pen pivoting about its tip")
 @click.option("--poses", type=click.Path(dir_okay=False),
               help="recorded pen-marker poses instead (.json or .csv, see docs/perception.md)")
+@click.option("--device", help="camera index, path or stream URL: views taken live while "
+                               "the pen pivots (instead of --images)")
+@click.option("--frames", default=20, show_default=True,
+              help="views with the pen marker to collect live")
+@click.option("--interval", default=0.6, show_default=True,
+              help="seconds between live views (tilt the pen meanwhile)")
 @click.option("--intrinsics", type=click.Path(dir_okay=False),
-              help="camera intrinsics file (with --images)")
+              help="camera intrinsics file (with --images or --device)")
 @click.option("--pen-id", default=10, show_default=True, help="pen marker id")
 @click.option("--pen-size", default=0.03, show_default=True, help="pen marker side (m)")
 @click.option("--dictionary", default="DICT_4X4_50", show_default=True)
 @click.option("--out", required=True, type=click.Path(dir_okay=False),
               help="tip file to write (JSON, read by sensor.tip_file)")
-def calibrate_tip_cmd(images, poses, intrinsics, pen_id, pen_size, dictionary, out):
+def calibrate_tip_cmd(images, poses, device, frames, interval, intrinsics, pen_id, pen_size,
+                      dictionary, out):
     """Pivot calibration: the pen-marker-to-tip offset from poses about a fixed tip."""
     from .calib import image_files, load_poses, pivot_calibration, poses_from_images, read_gray
     from .camera import load_intrinsics
-    from .detect import Layout
+    from .detect import Layout, MarkerDetector
 
-    if bool(images) == bool(poses):
-        raise JacctlError("give either --images (with --intrinsics) or --poses")
-    if images:
+    if sum(bool(v) for v in (images, poses, device)) != 1:
+        raise JacctlError("give one of --images or --device (with --intrinsics), or --poses")
+    if images or device:
         if not intrinsics:
-            raise JacctlError("--images needs --intrinsics (from `jacctl calibrate camera`)")
+            raise JacctlError(f"--{'images' if images else 'device'} needs --intrinsics "
+                              "(from `jacctl calibrate camera`)")
         K, dist, _ = load_intrinsics(intrinsics)
         lay = Layout.printed(dictionary, pen_id=pen_id, pen_size=pen_size)
-        Rs, ts = poses_from_images([read_gray(p) for p in image_files(images)], lay, K, dist)
-        src = f"{len(Rs)} images with the pen marker in {images}"
+        if images:
+            views = [read_gray(p) for p in image_files(images)]
+            src = f"images with the pen marker in {images}"
+        else:
+            views = _live_views(device, frames, interval,
+                                MarkerDetector(lay.dictionary, ids=[pen_id]), pen_id)
+            src = f"live views from camera {device}"
+        Rs, ts = poses_from_images(views, lay, K, dist)
+        src = f"{len(Rs)} {src}"
     else:
         Rs, ts = load_poses(poses)
         src = f"{len(Rs)} poses from {poses}"
@@ -110,6 +125,27 @@ def calibrate_tip_cmd(images, poses, intrinsics, pen_id, pen_size, dictionary, o
                f"(|p| = {np.linalg.norm(p) * 1e3:.1f} mm) from {src}")
     click.echo(f"pivot residual {res * 1e3:.3f} mm (RMS)")
     click.echo(f"wrote {out}")
+
+
+def _live_views(device, frames: int, interval: float, detector, pen_id: int) -> list:
+    """``frames`` gray views in which ``detector`` finds the pen marker, one every
+    ``interval`` s at most (the pen is tilted about its tip meanwhile)."""
+    from .camera import WebcamSource
+
+    cam = WebcamSource(device, 1280, 720, gray=True)
+    cam.open()
+    views: list = []
+    try:
+        t_next = time.monotonic()
+        while len(views) < frames:
+            _, g = cam.grab()
+            if time.monotonic() >= t_next and detector.detect(g).get(pen_id) is not None:
+                views.append(g)
+                t_next = time.monotonic() + interval
+                click.echo(f"view {len(views)}/{frames}", err=True)
+    finally:
+        cam.close()
+    return views
 
 
 @click.command("markers")
