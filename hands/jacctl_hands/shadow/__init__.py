@@ -69,11 +69,12 @@ class ShadowHand(MujocoHand):
 
     @staticmethod
     def recommended(config: "ShadowHand.Config") -> dict[str, dict]:
-        """The estimator's step, tuned on this hand in SI units (docs/hands.md says how it
-        was found). Kept while the rule that derives it from the loop's measurements (J's
-        scale, ``estimator.p_share``) does not yet match it in every mode: with it the
-        wrist-assisted circle with J frozen, the wrist-assisted xy circle on paper lost
-        accuracy or diverged (issue 19, item 4 open). The controller's gains and damping
+        """With the wrist (``hand.fingers_only=false``), the estimator's step tuned on this
+        hand in SI units (docs/hands.md says how it was found): the rule that derives it
+        from the loop's measurements (J's scale, ``estimator.p_share``) does not match it
+        there: the wrist-assisted circle with J frozen, the wrist-assisted xy circle on
+        paper lost accuracy or diverged (issue 19, item 4 open). Fingers only (the
+        default): none, the derived step. The controller's gains and damping
         are the defaults: the damping derives from J's measured scale (damped_pinv
         docstring, about 5e-5 (m/rad)^2 on the fingers-only hand, where 1e-4 was set here
         until issue 19: the same numbers on seeds 1400-1409, docs/results.md).
@@ -84,9 +85,13 @@ class ShadowHand(MujocoHand):
         # slowly and left a 1-4 mm transient at the start of tracking behind the camera.
         # xy: the paper's shrinking p; with a constant one the uncontrolled height drifted
         # 5 mm and lifted the pen off the paper.
-        # fingers only: constant 0.03 for xy too; the shrinking p lost the pen
-        # ~10 s into an xy circle (seed 4), constant 0.03 completed it at 0.027 mm.
-        constant = axes_of(config, note=False) == "xyz" or config.fingers_only
+        # fingers only (the default): nothing declared. The derived step (p_share x J's
+        # measured scale^2, constant) is the 6e-5 this used to set, within the scale's
+        # spread: seeds 1500-1505, ideal sensor, 0.0191 mm mean (this step: 0.0199), A
+        # (15 Hz, 67 ms, 50 um) 0.0695 (0.0684), 12/12 complete either way (issue 19).
+        if config.fingers_only:
+            return {}
+        constant = axes_of(config, note=False) == "xyz"
         # (p in (m/rad)^2, r measured: these were 0.03 and 0.1 -> 0.01 with r fixed at 0.001,
         # the same steps at the 50 Hz, 20 um sensor they were tuned with, where r = 2e-6)
         p_init, p_floor = (6e-5, 6e-5) if constant else (2e-4, 2e-5)
