@@ -36,7 +36,7 @@ def calibrate_camera_cmd(images, device, width, height, frames, interval, square
                          marker, out):
     """Camera intrinsics from a ChArUco board (print it with `jacctl markers --charuco`)."""
     from .calib import calibrate_camera, charuco_board, charuco_points, image_files, read_gray
-    from .camera import WebcamSource, save_intrinsics
+    from .camera import save_intrinsics
 
     try:
         sx, sy = (int(v) for v in squares.lower().split("x"))
@@ -47,19 +47,8 @@ def calibrate_camera_cmd(images, device, width, height, frames, interval, square
         views = [read_gray(p) for p in image_files(images)]
         source = f"{len(views)} images in {images}"
     else:
-        cam = WebcamSource(device, width, height, gray=True)
-        cam.open()
-        views = []
-        try:
-            t_next = time.monotonic()
-            while len(views) < frames:
-                _, g = cam.grab()
-                if time.monotonic() >= t_next and charuco_points(board, g) is not None:
-                    views.append(g)
-                    t_next = time.monotonic() + interval
-                    click.echo(f"view {len(views)}/{frames}", err=True)
-        finally:
-            cam.close()
+        views = _live_views(device, (width, height), frames, interval,
+                            lambda g: charuco_points(board, g) is not None)
         source = f"{len(views)} live views from camera {device}"
     r = calibrate_camera(views, board)
     save_intrinsics(out, r["K"], r["dist"], r["size"], r["rms"], views_used=r["used"],
@@ -109,8 +98,9 @@ def calibrate_tip_cmd(images, poses, device, frames, interval, intrinsics, pen_i
             views = [read_gray(p) for p in image_files(images)]
             src = f"images with the pen marker in {images}"
         else:
-            views = _live_views(device, frames, interval,
-                                MarkerDetector(lay.dictionary, ids=[pen_id]), pen_id)
+            det = MarkerDetector(lay.dictionary, ids=[pen_id])
+            views = _live_views(device, (1280, 720), frames, interval,
+                                lambda g: det.detect(g).get(pen_id) is not None)
             src = f"live views from camera {device}"
         Rs, ts = poses_from_images(views, lay, K, dist)
         src = f"{len(Rs)} {src}"
@@ -127,19 +117,20 @@ def calibrate_tip_cmd(images, poses, device, frames, interval, intrinsics, pen_i
     click.echo(f"wrote {out}")
 
 
-def _live_views(device, frames: int, interval: float, detector, pen_id: int) -> list:
-    """``frames`` gray views in which ``detector`` finds the pen marker, one every
-    ``interval`` s at most (the pen is tilted about its tip meanwhile)."""
+def _live_views(device, size, frames: int, interval: float, accept) -> list:
+    """``frames`` gray views from the live camera ``device`` (requested at ``size``) that
+    ``accept`` takes, one every ``interval`` s at most (the board or pen is moved
+    meanwhile)."""
     from .camera import WebcamSource
 
-    cam = WebcamSource(device, 1280, 720, gray=True)
+    cam = WebcamSource(device, *size, gray=True)
     cam.open()
     views: list = []
     try:
         t_next = time.monotonic()
         while len(views) < frames:
             _, g = cam.grab()
-            if time.monotonic() >= t_next and detector.detect(g).get(pen_id) is not None:
+            if time.monotonic() >= t_next and accept(g):
                 views.append(g)
                 t_next = time.monotonic() + interval
                 click.echo(f"view {len(views)}/{frames}", err=True)
