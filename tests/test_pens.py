@@ -137,6 +137,22 @@ def test_another_pen_is_searched_for_its_friction_and_relaxed(monkeypatch):
     assert relaxed == [(None, None)] + [((0.0, 1.0), (0.6, 0.45, 0.75))] * 4
 
 
+def test_a_search_value_tried_in_turn_may_be_written_as_one_number():
+    """A hand's ``[search]`` written by hand with ``pad_frac = 0.45`` (or any key tried in
+    turn) means that one value, as ``relax_s = 1.0`` always did; lists stay lists, the
+    other keys stay as written, later layers win."""
+    from jacctl_hands.grasping.description import SEARCH, TRIED, search_params
+
+    assert set(TRIED) == {"squeeze", "ik_seeds", "pad_frac", "relax_s"}
+    p = search_params({"pad_frac": 0.45, "relax_s": 1.0, "tilt_deg": 10.0},
+                      {"squeeze": [3.0, 4.0], "ik_seeds": 2})
+    assert p["pad_frac"] == (0.45,) and p["relax_s"] == (1.0,)
+    assert p["squeeze"] == (3.0, 4.0) and p["ik_seeds"] == (2,)
+    assert p["tilt_deg"] == 10.0 and p["amplitude"] == SEARCH["amplitude"]
+    assert search_params({"pad_frac": 0.45}, {"pad_frac": (0.6, 0.75)})["pad_frac"] == \
+        (0.6, 0.75)
+
+
 def test_the_pen_s_friction_is_its_contacts_friction_and_the_paper_s_at_the_tip():
     """MuJoCo gives a contact of two geoms of equal priority the larger friction: a pen of
     0.4 held by Wuji's pads (1.0) met 1.0, and ``hand.pen_friction`` below the pads' did

@@ -39,6 +39,16 @@ SEARCH_KEYS = {
 }
 #: the search defaults
 SEARCH = {k: v for k, (v, _) in SEARCH_KEYS.items()}
+#: the search keys whose values are tried in turn: a single value is a list of one
+TRIED = tuple(k for k, (v, _) in SEARCH_KEYS.items() if isinstance(v, tuple))
+
+
+def search_params(*layers: dict) -> dict:
+    """:data:`SEARCH` overridden by ``layers`` in order, each key of :data:`TRIED` a tuple
+    (``pad_frac = 0.45`` written by hand means ``(0.45,)``)."""
+    p = {k: v for layer in (SEARCH, *layers) for k, v in layer.items()}
+    return {k: (tuple(v) if isinstance(v, list | tuple) else (v,)) if k in TRIED else v
+            for k, v in p.items()}
 #: TOML-friendly tables folded into ``scene``: [pen] radius -> pen_radius, [mount] pos ...
 _PEN_KEYS = {"radius": "pen_radius", "length": "pen_length", "mass": "pen_mass",
              "tip_offset": "tip_offset"}

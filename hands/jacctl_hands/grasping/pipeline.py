@@ -45,7 +45,7 @@ import numpy as np
 from ..mujoco.actuators import profile_of, transfer_commands
 from ..mujoco.scene import DEFAULT_SCENE
 from ..rotations import mat_from_quat, mul_quat, quat_about_z
-from .description import SEARCH, HandDescription
+from .description import HandDescription, search_params
 from .poses import command_jacobian, grip_poses
 from .scene import Scene
 from .settle import mount_for, settle, transform_qpos
@@ -133,7 +133,7 @@ def squeezes_for_pen(own: HandDescription, pen: HandDescription) -> tuple:
     does not give (docs/results.md, Pens: an 8 mm pen of friction 1.0 on Wuji held at 4 N,
     not at 3 N, and failed the model-based circle at 6 N).
     The description's own pen gets exactly the description's squeezes (its shipped grasp)."""
-    p = {**SEARCH, **own.search}
+    p = search_params(own.search)
     k = _friction(own) / _friction(pen)
     out = [round(float(s) * k, 6) for s in p["squeeze"]]
     return (*out, round(1.5 * max(out), 6), round(2 * max(out), 6))
@@ -150,7 +150,7 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
 
     When no candidate holds the pen after settling, the last one is returned with
     ``validation.passed`` False (so ``jacctl grasp`` can write and picture it)."""
-    p = {**SEARCH, **desc.search, **search}
+    p = search_params(desc.search, search)
     t0 = time.time()
     profile = profile_of(desc.scene)
     # squeeze and settle with the stiff servos; another profile then gets the same
@@ -163,8 +163,7 @@ def make_grasp(desc: HandDescription, log=print, **search) -> dict:
     fits = []   # (settle, fit) tried: the settle (search relax_s), the pads' place on the
     #             fingertips (search pad_frac), then the fit's seed, each in turn
     iks = {}    # (pads' place, seed) -> the tripod fit, which does not depend on the settle
-    relaxes = p["relax_s"] if isinstance(p["relax_s"], (list, tuple)) else (p["relax_s"],)
-    for relax, frac, ik_seed in [(float(r), float(f), s) for r in relaxes
+    for relax, frac, ik_seed in [(float(r), float(f), s) for r in p["relax_s"]
                                  for f in p["pad_frac"] for s in p["ik_seeds"]]:
         if best is not None and best[1]["validation"]["passed"]:
             break   # the first candidate that passes (settles and pads' places in turn)
