@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+from dataclasses import dataclass
 
 import numpy as np
 
-from jacctl import api, parse_set
+import jacctl
+from jacctl import Estimator, Plugin, PluginManager, build_config, hookimpl, parse_set
 
 
 def measure(hand, info, h: float = 0.01, settle: float = 1.5) -> np.ndarray:
@@ -49,31 +51,28 @@ def measure(hand, info, h: float = 0.01, settle: float = 1.5) -> np.ndarray:
     return J
 
 
-class HeldJ:
-    """Wraps an estimator: its J is ``J`` (on the task axes) from the start, never updated."""
+def held_estimator(J_full: np.ndarray, axes) -> type:
+    """An estimator plugin whose J is ``J_full`` on ``axes`` from the start, never updated."""
 
-    def __init__(self, est, J):
-        self._est, self._full = est, J
+    class HeldJ(Estimator):
+        @dataclass(frozen=True)
+        class Config:
+            pass
 
-    def __getattr__(self, name):
-        return getattr(self._est, name)
+        def __init__(self, config=None):
+            self._J = J_full[list(axes)].copy()
 
-    def reset(self, m, n):
-        self._est.reset(m, n)
+        def reset(self, m, n):
+            pass
 
-    def update(self, qdot, xdot, qdot_meas) -> bool:
-        return False
+        def update(self, qdot, xdot, qdot_meas) -> bool:
+            return False
 
-    def set_timing(self, timing) -> None:
-        if hasattr(self._est, "set_timing"):
-            self._est.set_timing(timing)
+        @property
+        def J(self):
+            return self._J
 
-    @property
-    def J(self):
-        return self._J
-
-    def use_axes(self, axes) -> None:
-        self._J = self._full[list(axes)]
+    return HeldJ
 
 
 def main() -> None:
@@ -87,9 +86,9 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="run folder parent (default: a temp folder)")
     args = ap.parse_args()
     sets = parse_set(args.sets)
-    p = api.plan({"hand": args.hand, "task": args.task},
-                 sets={**sets, "run": {**sets.get("run", {}), "seed": args.seed}})
-    hand = api.build(p)["hand"]
+    pm = PluginManager()
+    factory = pm.get("hand", args.hand).factory
+    hand = factory(build_config(factory.Config, sets.get("hand", {}), "hand"))
     rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(2)[0])  # as a run
     info = hand.open(rng)
     J = measure(hand, info, settle=args.settle)
@@ -103,12 +102,16 @@ def main() -> None:
           np.round(1e3 * np.linalg.svd(J[axes], compute_uv=False), 2))
     if not args.run:
         return
-    parts = api.build(p)
-    held = HeldJ(parts["estimator"], J)
-    held.use_axes(axes)
-    parts["estimator"] = held
+
+    class Held:
+        @hookimpl
+        def jacctl_plugins(self):
+            return [Plugin("estimator", "held-j", held_estimator(J, axes))]
+
+    pm.register(Held())
     out = args.out or tempfile.mkdtemp(prefix="jacctl-heldJ-")
-    r = api.execute(p, out=out, parts=parts, figures=False)
+    r = jacctl.run(hand=args.hand, task=args.task, estimator="held-j", seed=args.seed,
+                   set=sets, out=out, manager=pm, figures=False)
     s = r.summary
     print(f"J held at it: {s['status']} {s.get('reason', '')}, mean xy "
           f"{s['metrics'].get('mean_xy_mm', float('nan')):.3f} mm ({r.path})")
