@@ -17,16 +17,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from jacctl_hands.rotations import mat_from_quat, mul_quat
+
 #: (tilt (deg), azimuth of the tilt (deg)): upright, then leaning about the tip toward +x
 #: and +y (orca-sim's desk camera: leaning toward -x or -y hides the marker in the hand)
 POSES = ((0, 0), (15, 0), (15, 90), (20, 45), (20, 135), (12, 20), (18, 110), (10, 60),
          (8, 180), (8, 270), (20, 0), (20, 90))
-
-
-def _quat_axis_angle(axis, angle: float) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(q, np.asarray(axis, float), float(angle))
-    return q
 
 
 class Pivot:
@@ -49,13 +45,10 @@ class Pivot:
         tilt, az = POSES[int(t // self.hold) % len(POSES)]
         a = np.radians(az)
         axis = np.array([-np.sin(a), np.cos(a), 0.0])  # tilting the top toward azimuth az
-        q = _quat_axis_angle(axis, np.radians(tilt))
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, q)
-        pos = self.tip + R.reshape(3, 3) @ (self.pos0 - self.tip)
-        quat = np.zeros(4)
-        mujoco.mju_mulQuat(quat, q, self.quat0)
-        return pos, quat
+        half = np.radians(tilt) / 2
+        q = np.concatenate([[np.cos(half)], np.sin(half) * axis])  # about the tip
+        pos = self.tip + mat_from_quat(q) @ (self.pos0 - self.tip)
+        return pos, mul_quat(q, self.quat0)
 
     def apply(self, m, d, t: float) -> None:
         """Set the pen's pose for ``t`` and recompute the kinematics (no dynamics)."""
