@@ -158,4 +158,7 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     st = run.steps
     lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the travel between strokes
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
+    # the sheet comes up under the lifted pen: no touch before the first lowering (it
+    # marked the page where the excitation had left the tip)
+    assert not (st["contact"][: int(np.argmax(lifted))] > 0.5).any()
     assert (tmp_path / "r" / "page.png").is_file()

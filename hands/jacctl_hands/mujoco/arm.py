@@ -3,7 +3,8 @@
 Before the hand opens, the arm asks for the mount joints (:mod:`.mount`: three slides under
 the hand's root, prescribed, stiff against the grip's forces); once open, ``move`` starts a
 raised-cosine move of the mount in simulated time and ``where`` reports the mount's offset
-now. The grip is not helped: friction at the finger pads carries the pen, as a real arm's
+now. The sheet (``--surface paper``) comes up under the pen when the arm first sets it down,
+not under the tip where the excitation left it (that touch left a mark before the text). The grip is not helped: friction at the finger pads carries the pen, as a real arm's
 motion does. Between moves the mount is held at rest where the last move left it.
 """
 
@@ -60,6 +61,8 @@ class SimArm(Arm):
         if np.any(np.abs(o) > self.config.reach + 1e-9):
             raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
                               f"of {1e3 * self.config.reach:g} mm (arm.reach)")
+        if self.config.lift == 0 or o[2] < self.where()[2]:  # setting the pen down
+            self.hand.raise_sheet()  # the sheet was kept away while the pen was up
         self.hand.mount.move(self.hand.time, o, max(float(duration), 1e-3))
 
     def where(self) -> np.ndarray:

@@ -154,6 +154,7 @@ class MujocoHand(SimulatedHand):
         self.paper_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "paper")
         self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
         self._touch = False
+        self._sheet = None  # where the sheet goes once an arm has lifted the pen (raise_sheet)
         self.mount = Mount(model) if self.mount_joints else None
         self._last_contact_t = self.data.time
 
@@ -260,12 +261,21 @@ class MujocoHand(SimulatedHand):
             self._meters()
             self.in_hand.start(self.data)
         if phase == "track" and self.paper_geom >= 0:
-            body = int(self.model.geom_bodyid[self.paper_geom])
             tip = self.data.site_xpos[self.tip_id]
-            # with an arm the sheet comes up to touch the tip and the arm presses the pen
-            # into it when it sets it down (arm.sim): no press-in under a still pen
+            # with an arm the sheet comes up to the tip's height under the lifted pen, and the
+            # arm presses the pen into it when it sets it down (arm.sim, raise_sheet): no
+            # press-in under a still pen, and no touch before the first stroke's lowering
             press = self.paper_press() if self.mount is None else 0.0
-            self.data.mocap_pos[self.model.body_mocapid[body]] = [tip[0], tip[1], tip[2] + press]
+            self._sheet = np.array([tip[0], tip[1], tip[2] + press])
+            if self.mount is None:
+                self.raise_sheet()
+
+    def raise_sheet(self) -> None:
+        """Bring the sheet up to where tracking's start put it (once; no-op after that)."""
+        if self._sheet is not None and self.paper_geom >= 0:
+            body = int(self.model.geom_bodyid[self.paper_geom])
+            self.data.mocap_pos[self.model.body_mocapid[body]] = self._sheet
+        self._sheet = None
 
     def paper_press(self) -> float:
         """How far the paper is pressed into the tip when it comes up (m); a hand with a
