@@ -95,7 +95,8 @@ def _status(server, t0) -> str:
                    "as soon as it is encoded")
 @click.option("--frame-log", is_flag=True,
               help="diagnostic: paint each frame's index into its bottom-left edge and "
-                   "write frames.csv (index, sim and monotonic capture time, ready, sent) "
+                   "write frames.csv (index, sim and monotonic capture time, ready, sent, "
+                   "the true tip) "
                    "to the folder at exit")
 @click.option("--charuco", is_flag=True,
               help="hold the calibration board (jacctl markers --charuco) up to the webcam, "

@@ -68,7 +68,7 @@ class Webcam:
         self.frames: deque = deque(maxlen=8)  # finished (index, capture time, jpeg), oldest first
         self.delay, self.stamp_frames = delay, stamp_frames
         self.charuco, self.board = charuco, None  # a calibration board held up (board.py)
-        self.log: dict[int, list] = {}  # index -> [sim t, capture, ready, sent, late]
+        self.log: dict[int, list] = {}  # index -> [sim t, capture, ready, sent, late, tip]
         self.dropped = 0  # finished after their send time: never sent
         self.stop = threading.Event()
         self.ready = threading.Event()
@@ -147,6 +147,7 @@ class Webcam:
                     r.update_scene(self.plant.data, camera=i, scene_option=src.option)
                 t_cap = time.monotonic()  # the exposure: the state copied now
                 t_sim = float(self.plant.data.time)
+                tip = self.plant.data.site_xpos[self.plant.hand.tip_id].copy()
             rgb = r.render()
             if region is None:
                 bg = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
@@ -167,7 +168,7 @@ class Webcam:
             del self.stamps[:-200]
             t_ready = time.monotonic()
             late = self.delay > 0 and t_ready > t_cap + self.delay
-            self.log[k] = [t_sim, t_cap, t_ready, float("nan"), late]
+            self.log[k] = [t_sim, t_cap, t_ready, float("nan"), late, tip]
             if len(self.log) > 20000:
                 self.log.pop(next(iter(self.log)))
             if late:  # past its send time: a webcam that misses a frame drops it
@@ -282,13 +283,14 @@ class Webcam:
 
     def write_log(self, path) -> None:
         """frames.csv: per frame made, its simulated and monotonic capture time, when it
-        was ready (rendered, encoded) and sent (first client; blank: never), and whether it
-        was dropped as late."""
+        was ready (rendered, encoded) and sent (first client; blank: never), whether it
+        was dropped as late, and where the pen's tip truly was (world frame, m)."""
         with open(path, "w") as f:
-            f.write("index,sim_t,t_capture,t_ready,t_sent,late\n")
-            for k, (t_sim, t_cap, t_ready, t_sent, late) in sorted(self.log.items()):
+            f.write("index,sim_t,t_capture,t_ready,t_sent,late,tip_x,tip_y,tip_z\n")
+            for k, (t_sim, t_cap, t_ready, t_sent, late, tip) in sorted(self.log.items()):
                 sent = "" if t_sent != t_sent else f"{t_sent:.6f}"
-                f.write(f"{k},{t_sim:.6f},{t_cap:.6f},{t_ready:.6f},{sent},{int(late)}\n")
+                f.write(f"{k},{t_sim:.6f},{t_cap:.6f},{t_ready:.6f},{sent},{int(late)},"
+                        f"{tip[0]:.7f},{tip[1]:.7f},{tip[2]:.7f}\n")
 
     def close(self) -> None:
         self.stop.set()
