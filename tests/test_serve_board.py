@@ -99,3 +99,34 @@ def test_calibrate_tip_takes_one_source():
     assert res.exit_code != 0 and "give one of --images or --device" in str(res.exception)
     res = r.invoke(calibrate_tip_cmd, ["--device", "0", "--out", "t.json"])
     assert res.exit_code != 0 and "--device needs --intrinsics" in str(res.exception)
+
+
+def test_serve_without_the_pen_keeps_it_away_and_the_fingers_close_on_nothing():
+    """`jacctl serve --no-pen` (the first check without the pen, as on a real hand): the pen
+    stays 1 m below the desk touching nothing through 2 s of physics, while the fingers,
+    held at the grasp's command, close past where the pen was (the squeeze has nothing to
+    stop it), and --no-pen with --pivot is refused in one line."""
+    import mujoco
+    from click.testing import CliRunner
+
+    from jacctl import api
+    from jacctl_serve.command import serve
+    from jacctl_serve.server import put_pen_away
+
+    hand = api.build(api.plan({"hand": "orca-sim"}, sets={"hand": {"markers": True}}))["hand"]
+    hand.open(np.random.default_rng(0))
+    m, d = hand.model, hand.data
+    ids = hand.ids
+    before = d.actuator_length[ids] - d.ctrl[ids]  # the squeeze: short of the command
+    tip0 = d.site_xpos[hand.tip_id].copy()
+    put_pen_away(hand)
+    mujoco.mj_step(m, d, nstep=int(2.0 / m.opt.timestep))
+    tip = d.site_xpos[hand.tip_id]
+    assert abs(tip[2] - (tip0[2] - 1.0)) < 1e-6 and np.allclose(tip[:2], tip0[:2], atol=1e-6)
+    pen = {i for i in range(m.ngeom) if m.geom_bodyid[i] == hand.pen_body}
+    assert not any({int(c.geom1), int(c.geom2)} & pen for c in d.contact[: d.ncon])
+    after = d.actuator_length[ids] - d.ctrl[ids]
+    assert np.abs(after).sum() < np.abs(before).sum()  # nearer their commands, unloaded
+
+    res = CliRunner().invoke(serve, ["--no-pen", "--pivot"])
+    assert res.exit_code == 2 and "the tip calibration needs the pen" in res.output

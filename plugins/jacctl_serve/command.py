@@ -107,6 +107,9 @@ def _status(server, t0) -> str:
 @click.option("--http-port", default=0, show_default=True, help="stream port; 0 = any free")
 @click.option("--max-lag", default=1.0, show_default=True,
               help="stop (one line, exit 3) when the physics falls this far behind real time (s)")
+@click.option("--no-pen", is_flag=True,
+              help="the hand without its pen: for the first `jacctl check` (moving each joint "
+                   "alone shifts a held pen in the grip; restart serve with it for the run)")
 @click.option("--torque-off", is_flag=True, help="start with torque off (the fingers limp); "
                                                  "default: holding the pen, as a run leaves it")
 @click.option("--fault", "faults", multiple=True, metavar="SPEC",
@@ -117,7 +120,7 @@ def _status(server, t0) -> str:
               help="status line interval (s); 0 = none")
 def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window, camera_nice,
           delay, frame_log, charuco, pivot, http_port, max_lag,
-          torque_off, faults, duration, seed, status_every):
+          no_pen, torque_off, faults, duration, seed, status_every):
     """A virtual ORCA hand: orca-sim's physics in real time behind a Dynamixel bus on a
     pseudo-terminal, and its desk camera as an MJPEG webcam. Prints `connect: ...`, the
     options that point `jacctl check/run --hand orca` at it."""
@@ -127,12 +130,14 @@ def serve(hand_name, sets, folder, width, height, fps, noise, blur, look, window
     try:
         if charuco and pivot:
             raise JacctlError("--charuco and --pivot: one calibration at a time")
+        if no_pen and pivot:
+            raise JacctlError("--no-pen and --pivot: the tip calibration needs the pen")
         fault = parse_faults(faults)
         folder = Path(folder) if folder else Path(tempfile.mkdtemp(prefix="jacctl-serve-"))
         folder.mkdir(parents=True, exist_ok=True)
         server = Server(hand_name, sets, folder, width, height, fps, noise, blur, look,
                         http_port, fault, torque_off, seed, window, camera_nice, delay,
-                        frame_log, charuco, pivot)
+                        frame_log, charuco, pivot, no_pen)
     except JacctlError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

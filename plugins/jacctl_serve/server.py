@@ -22,6 +22,28 @@ TRANSPORT_S = 0.010
 DEFAULT_PLUGINS = {"estimator": ("rls",), "controller": ("damped-pinv",)}
 
 
+def put_pen_away(hand) -> None:
+    """``serve --no-pen``: the hand without its pen, for the first ``jacctl check`` (a check
+    moves each joint alone, and with the pen held that moved orca-sim's tip 5 mm in the grip).
+    The pen is taken 1 m below the desk, touching nothing and held up against gravity (an
+    applied force; the physics steps never clear it), so it stays there;
+    the fingers close on the grasp's command with nothing between them."""
+    import mujoco
+
+    m, d = hand.model, hand.data
+    j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "pen_free")
+    if j < 0:
+        raise JacctlError("--no-pen: this hand's scene has no free pen (joint pen_free)")
+    body = int(m.jnt_bodyid[j])
+    d.xfrc_applied[body, :3] = -m.body_subtreemass[body] * m.opt.gravity  # held up
+    pen = m.geom_bodyid == body
+    m.geom_contype[pen] = 0
+    m.geom_conaffinity[pen] = 0
+    d.qpos[int(m.jnt_qposadr[j]) + 2] -= 1.0
+    d.qvel[int(m.jnt_dofadr[j]):int(m.jnt_dofadr[j]) + 6] = 0.0
+    mujoco.mj_forward(m, d)
+
+
 def lay_board_square(model) -> float:
     """Lay the desk board square to the hand: its +x, +y along the world's (the printed
     page's frame is the board's, so a task drawn in it then runs where the in-process run
@@ -51,7 +73,7 @@ class Server:
     def __init__(self, hand_name, sets, folder: Path, width, height, fps, noise, blur, look,
                  http_port, fault: dict, torque_off: bool, seed: int, window: int = 448,
                  camera_nice: int = 0, delay: float = 0.0, frame_log: bool = False,
-                 charuco: bool = False, pivot: bool = False):
+                 charuco: bool = False, pivot: bool = False, no_pen: bool = False):
         import sys
 
         import mujoco
@@ -71,6 +93,8 @@ class Server:
         self.recommended = plugin.factory.recommended(cfg)
         m = self.hand.model
         core, _ = bundled_config()
+        if no_pen:  # before the servos read their first positions
+            put_pen_away(self.hand)
         self.plant = Plant(self.hand, core, seed)
         self.bus = Bus(self.plant.servos, Faults(
             silent=fault["silent"], corrupt=fault["corrupt"], truncate=fault["truncate"],
