@@ -3,9 +3,10 @@
 Before the hand opens, the arm asks for the mount joints (:mod:`.mount`: three slides under
 the hand's root, prescribed, stiff against the grip's forces); once open, ``move`` starts a
 raised-cosine move of the mount in simulated time and ``where`` reports the mount's offset
-now. The sheet (``--surface paper``) comes up under the pen when the arm first sets it down,
-not under the tip where the excitation left it (that touch left a mark before the text). The grip is not helped: friction at the finger pads carries the pen, as a real arm's
-motion does. Between moves the mount is held at rest where the last move left it.
+now. The grip is not helped: friction at the finger pads carries the pen, as a real arm's
+motion does. Between moves the mount is held at rest where the last move left it. The sheet
+(``--surface paper``) comes up under the pen when the arm first sets it down, not under the
+tip where the excitation left it (that touch left a mark before the text).
 """
 
 from __future__ import annotations
