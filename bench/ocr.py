@@ -8,9 +8,9 @@ One line per run: the text asked for (``task.text`` of its ``config.toml``), wha
 read, and the character error rate (Levenshtein distance over the text's length, spaces
 collapsed, case kept), then the status and the worst letter's mean xy (``summary.json``).
 RapidOCR (PaddleOCR's detection and recognition models on ONNX Runtime, CPU) ships its
-models in the wheel, so it runs offline. A run written with ``--no-figures`` has no
-``page.png``; ``--figures`` makes the run's figures first (``jacctl.plots.write_figures``,
-page.png among them).
+models in the wheel, so it runs offline. A run writes ``page.png`` with or without its
+figures; for a folder written before that (``--no-figures`` skipped it), ``--figures``
+makes the run's figures first (``jacctl.plots.write_figures``, page.png among them).
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from . import config as cfgmod
 from .errors import ConfigError, JacctlError
 from .loop import PHASES, Loop, Outcome, RunConfig
 from .metrics import tracking_metrics
+from .page import write_run_page
 from .plots import write_figures
 from .plugins import DEFAULTS, KINDS, PluginManager, hookimpl
 from .runlog import RunFolder, StepLog, block, read_steps, to_toml
@@ -173,7 +174,8 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
             raise_interrupt: bool = True, command: list[str] | None = None,
             announce=None) -> Result:
     """Run the loop on plan ``p`` (built here unless ``parts`` is given); write the run folder
-    (config, step log, summary and, unless ``figures`` is False, the figures).
+    (config, step log, summary, ``page.png`` where the paper reported contact and, unless
+    ``figures`` is False, the figures).
 
     ``on_step(step, parts)`` is called after every logged step, as is every installed
     ``jacctl_step`` hook. A run that never started (nothing was opened) leaves no folder
@@ -230,13 +232,15 @@ def execute(p: Plan, out: str | Path | None = None, progress=None,
                             parts["hand"], parts["sensor"], path, command)
         summary.update(loop_.stage.summary())
         folder.write_text("summary.json", json.dumps(summary, indent=2) + "\n")
-        if figures:
-            try:
+        try:
+            if figures:
                 write_figures(path)
-            except OSError as exc:  # a full disk: the summary is written, say so in one line
-                raise JacctlError(f"cannot write the figures in {path}: {exc.strerror} "
-                                  f"(summary.json is written; status {outcome.status})") \
-                    from None
+            else:
+                write_run_page(path)  # the written sheet is the run's output, not a figure
+        except OSError as exc:  # a full disk: the summary is written, say so in one line
+            raise JacctlError(f"cannot write the figures in {path}: {exc.strerror} "
+                              f"(summary.json is written; status {outcome.status})") \
+                from None
     finally:
         folder.release()
     if isinstance(error, KeyboardInterrupt):

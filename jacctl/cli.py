@@ -113,7 +113,8 @@ def kind_options(command):
 @click.option("--disturb", "disturbs", multiple=True, metavar="SPEC",
               help="push:T:FX,FY,FZ[:DUR] (a force on the pen, N, at T s), "
                    "outliers:FRACTION[:SIZE_M], dropouts:FRACTION (repeatable)")
-@click.option("--no-figures", is_flag=True, help="skip the PNG figures in the run folder")
+@click.option("--no-figures", is_flag=True,
+              help="skip the PNG figures in the run folder (page.png, the sheet, is kept)")
 @click.option("--quiet", is_flag=True, help="no progress display")
 @click.option("--video", type=click.Path(dir_okay=False),
               help="record an H.264 mp4 of the hand writing (MuJoCo hands)")

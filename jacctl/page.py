@@ -79,3 +79,17 @@ def write_page(run_dir: str | Path, steps: dict, config: dict | None = None,
     out = Path(run_dir) / "page.png"
     cv2.imwrite(str(out), img)
     return out
+
+
+def write_run_page(run_dir: str | Path) -> Path | None:
+    """``page.png`` of a run folder (its ``steps.csv``), if the paper reported contact; the
+    run writes it with or without the figures: the sheet is the run's output."""
+    from .runlog import load_run
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "steps.csv").is_file():
+        return None
+    page = load_run(run_dir, ["t", "phase", "contact", "x_x", "x_y", "x_true_x", "x_true_y"])
+    if "contact" not in page.steps or not np.isfinite(page.steps["contact"]).any():
+        return None
+    return write_page(run_dir, page.steps, page.config)

@@ -273,11 +273,9 @@ def write_figures(run_dir: str | Path, window: float | None = None) -> list[Path
     if (run_dir / "ink.csv").is_file():
         ink = np.loadtxt(run_dir / "ink.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 3)
         out.append(_ink_figure(tr, summary, ink, run_dir / "ink.png"))
-    page = load_run(run_dir, ["t", "phase", "contact", "x_x", "x_y", "x_true_x", "x_true_y"])
-    if "contact" in page.steps and np.isfinite(page.steps["contact"]).any():
-        from .page import write_page
+    from .page import write_run_page
 
-        written = write_page(run_dir, page.steps, page.config)
-        if written is not None:
-            out.append(written)
+    written = write_run_page(run_dir)
+    if written is not None:
+        out.append(written)
     return out

@@ -145,7 +145,7 @@ def test_the_stage_starts_the_planned_moves_and_is_busy_through_them():
 
 @pytest.mark.slow
 def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_move(tmp_path):
-    res = jacctl.run(hand="shadow", task="letters", seed=1, out=tmp_path / "r",
+    res = jacctl.run(hand="shadow", task="letters", seed=1, out=tmp_path / "r", figures=False,
                      set={"task": {"text": "no", "height": 0.004},
                           "hand": {"surface": "paper", "axes": "xy"}})
     s = res.summary
@@ -161,4 +161,5 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     # the sheet comes up under the lifted pen: no touch before the first lowering (it
     # marked the page where the excitation had left the tip)
     assert not (st["contact"][: int(np.argmax(lifted))] > 0.5).any()
-    assert (tmp_path / "r" / "page.png").is_file()
+    # the sheet is the run's output: written without the figures too
+    assert (tmp_path / "r" / "page.png").is_file() and not (tmp_path / "r" / "path.png").exists()
