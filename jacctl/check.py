@@ -195,7 +195,7 @@ def step_response(hand: Hand, step: float, window: float, echo=click.echo) -> li
         return np.array(ts), np.array(ys)
 
     hold(base)
-    echo(f"step response: {step:g} rad, at once, held {window:g} s, under the grip's load")
+    echo(f"step response: {step:g} rad, at once, held {window:g} s, under what the hand holds")
     echo(f"{'joint':<14}{'rise 63 %':>12}{'reached':>10}")
     rows = []
     for j, name in enumerate(info.joints):
@@ -271,6 +271,8 @@ def check(hand_name, mock, amplitude, tolerance, settle_s, step, window, sets):
         word = "passed" if passed else "FAILED"
         click.echo(f"check {word}: {n_ok}/{len(rows)} joints in "
                    f"{time.perf_counter() - t0:.1f} s")
+        click.echo("if the hand held a pen, seat it again before a run: moving each joint "
+                   "alone shifts a held pen in the grip")
         code = 0 if passed else 1
     except KeyboardInterrupt:
         click.echo("interrupted: hand held, then closed", err=True)
