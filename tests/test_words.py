@@ -157,6 +157,8 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)
     st = run.steps
     lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the travel between strokes
+    down = st["pen"] > 0.5  # writing: the arm holds the pen pressed in by arm.press, 1 mm
+    assert np.allclose(st["arm_z"][down], -0.001, atol=1e-6)
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
     # the sheet comes up under the lifted pen: no touch before the first lowering (it
     # marked the page where the excitation had left the tip)

@@ -6,7 +6,11 @@ raised-cosine move of the mount in simulated time and ``where`` reports the moun
 now. The grip is not helped: friction at the finger pads carries the pen, as a real arm's
 motion does. Between moves the mount is held at rest where the last move left it. The sheet
 (``--surface paper``) comes up under the pen when the arm first sets it down, not under the
-tip where the excitation left it (that touch left a mark before the text).
+tip where the excitation left it (that touch left a mark before the text). The arm sets
+the pen down for every stroke, so its press (``arm.press``, 1 mm) absorbs one stroke's
+height drift, not a whole run's as the sheet's own 3 mm press without an arm does: on the
+twin's "hello" (orca-sim through the camera at the paper's sensing) 1 mm wrote every
+letter 10-30 % closer than 3 mm in each of 8 judged seeds both completed (docs/results.md).
 """
 
 from __future__ import annotations
@@ -33,6 +37,9 @@ class SimArm(Arm):
                                 "(s); the estimator learns through it", "[0, 10]")
         reach: float = param(0.06, "largest offset from the start in each axis (m)",
                              "(0, 0.5]")
+        press: float = param(0.001, "how far the arm presses the pen into the sheet each "
+                             "time it sets it down (m); without an arm the sheet is pressed "
+                             "by hand.paper_press once, for the whole run", "[0, 0.01]")
 
     def __init__(self, config: Config = Config()):
         self.config = c = config
@@ -53,7 +60,7 @@ class SimArm(Arm):
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
         if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
-            self.info = dataclasses.replace(self.info, press=float(hand.paper_press()))
+            self.info = dataclasses.replace(self.info, press=float(self.config.press))
 
     def move(self, offset, duration) -> None:
         o = np.asarray(offset, float)
