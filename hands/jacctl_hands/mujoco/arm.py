@@ -9,8 +9,9 @@ motion does. Between moves the mount is held at rest where the last move left it
 tip where the excitation left it (that touch left a mark before the text). The arm sets
 the pen down for every stroke, so its press (``arm.press``, 1 mm) absorbs one stroke's
 height drift, not a whole run's as the sheet's own 3 mm press without an arm does: on the
-twin's "hello" (orca-sim through the camera at the paper's sensing) 1 mm wrote every
-letter 10-30 % closer than 3 mm in each of 8 judged seeds both completed (docs/results.md).
+twin's "hello" (orca-sim through the camera at the paper's sensing) 1 mm wrote the word
+10-30 % closer (mean xy) than 3 mm in each of 8 judged seeds both completed
+(docs/results.md).
 """
 
 from __future__ import annotations
