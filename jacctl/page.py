@@ -6,7 +6,7 @@ consecutive touching steps are joined by a line of the pen's width ``line_mm``, 
 did not touch (a lift) breaks the line. The sheet is ``task.sheet`` of the run's config
 (default 100 x 100 mm), centred where the tip was when tracking started, drawn at
 ``px_per_mm`` (>= 20) with the paper's x to the right and y up; no axes, title or legend.
-With no contact column (a hand that cannot tell), nothing is drawn: the page stays blank.
+With no contact reported (no column, or a hand that cannot tell), no page is written.
 """
 
 from __future__ import annotations
@@ -59,10 +59,13 @@ def render(lines: list[np.ndarray], centre, sheet=SHEET_M, px_per_mm: float = PX
 
 def write_page(run_dir: str | Path, steps: dict, config: dict | None = None,
                px_per_mm: float = PX_PER_MM, line_mm: float = LINE_MM) -> Path | None:
-    """Write ``page.png`` from a run's step columns (all phases); None without contacts."""
+    """Write ``page.png`` from a run's step columns (all phases); None (no file) when the
+    hand reported no contact at all (no column, or only blanks: a run without a sheet)."""
     import cv2
 
     if "contact" not in steps or "t" not in steps or not len(steps["t"]):
+        return None
+    if not np.isfinite(np.asarray(steps["contact"], float)).any():
         return None
     truth = np.column_stack([steps.get("x_true_x"), steps.get("x_true_y")])
     if not np.isfinite(truth).any():
@@ -90,6 +93,4 @@ def write_run_page(run_dir: str | Path) -> Path | None:
     if not (run_dir / "steps.csv").is_file():
         return None
     page = load_run(run_dir, ["t", "phase", "contact", "x_x", "x_y", "x_true_x", "x_true_y"])
-    if "contact" not in page.steps or not np.isfinite(page.steps["contact"]).any():
-        return None
     return write_page(run_dir, page.steps, page.config)
