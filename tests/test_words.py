@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 import jacctl
 from jacctl import ArmInfo
@@ -24,7 +25,7 @@ def _task(text, arm=ARM, **kw):
 
 
 def test_hershey_text_has_lowercase_digits_punctuation_and_multi_stroke_glyphs():
-    task = _task("it 4!", height=0.004)
+    task = _task("it 4!", height=0.0035)  # every glyph whole in the 3.2 x 4 mm room
     labels = [p.label for p in task.trajectory.pieces if p.draw]
     assert labels.count("0:i") == 2 and labels.count("1:t") == 2  # the dot, the bar
     assert labels.count("3:4") == 2 and labels.count("4:!") == 2
@@ -51,6 +52,67 @@ def test_every_letter_is_written_at_its_size_inside_the_reach_and_the_sheet():
     first = [p for p in task.trajectory.pieces if p.draw and p.label == "0:a"][0]
     third = [p for p in task.trajectory.pieces if p.draw and p.label == "3:c"][0]
     assert task.reference(third.t0)[0][1] < task.reference(first.t0)[0][1] - 0.004
+
+
+def _sheet_points(task):
+    """Points of the drawn reference on the sheet (m, xy), every 20 um of time at 1 mm/s."""
+    tr = task.trajectory
+    out = [tr.sample(np.arange(p.t0, p.t1, 0.02))[0][:, :2] for p in tr.pieces if p.draw]
+    return np.vstack(out)
+
+
+def test_a_letter_larger_than_the_reach_is_written_at_its_size_in_parts():
+    """orca-sim's fingers reach 2 x 6 mm: a 5 mm "hello" keeps its size, each letter the
+    arm cannot place whole is written in parts inside the reach, the parts meet on the
+    sheet, and a letter a little taller than the room is cut in halves, not a sliver."""
+    reach = np.array([[0.009, -0.0231, 0.04], [0.011, -0.0169, 0.06]])  # 2 x 6.2 mm
+    task = LettersTask(LettersTask.Config(text="hello", height=0.005))
+    task.use_arm(ARM)
+    task.reset(X0, reach)
+    whole = LettersTask(LettersTask.Config(text="hello", height=0.005))
+    whole.use_arm(ARM)
+    whole.reset(X0, np.array([[0.0, -0.03, 0.04], [0.02, -0.01, 0.06]]))  # 20 mm: no parts
+    assert whole.placement["placements"] == 5
+    rec = task.placement
+    assert rec["scale"] == 1.0 and rec["letter_mm"][1] == pytest.approx(5.0, abs=0.05)
+    assert rec["letters_in_parts"] == 5 and rec["placements"] > 5
+    room = np.array(rec["part_mm"]) / 1e3
+    lo_r, hi_r = reach[0, :2], reach[1, :2]
+    ells = []
+    for p in task.trajectory.pieces:
+        if not p.draw:
+            continue
+        t = np.linspace(p.t0, p.t1, 200)
+        x, _ = task.trajectory.sample(t)
+        fingers = x[:, :2] - np.array([task.arm_offset(ti) for ti in t])[:, :2]
+        assert np.all(fingers >= lo_r - 1e-6) and np.all(fingers <= hi_r + 1e-6)
+        assert np.all(np.ptp(fingers, axis=0) <= room + 1e-6)
+        if p.label == "2:l":
+            ells.append(np.ptp(x[:, 1]))
+    # the "l" (5 mm, 0.04 mm taller than the room) in two near halves
+    assert len(ells) == 2 and min(ells) > 0.4 * 0.005
+    # the same ink on the sheet as the letters written whole, within 20 um both ways
+    a, b = _sheet_points(task), _sheet_points(whole)
+    assert cKDTree(b).query(a)[0].max() < 2e-5 and cKDTree(a).query(b)[0].max() < 2e-5
+
+
+def test_no_height_asked_is_the_largest_that_fits_the_reach_and_one_asked_is_kept():
+    reach = np.array([[0.009, -0.0231, 0.04], [0.011, -0.0169, 0.06]])  # 2 x 6.2 mm
+    auto = LettersTask(LettersTask.Config(text="hello"))
+    auto.use_arm(ARM)
+    auto.reset(X0, reach)
+    rec = auto.placement
+    room = np.array(rec["part_mm"])
+    assert rec["placements"] == 5 and rec["letters_in_parts"] == 0  # each letter whole
+    assert 0.4 < rec["scale"] < 0.7 and np.all(np.array(rec["letter_mm"]) <= room + 1e-3)
+    assert np.isclose(rec["letter_mm"], room, atol=1e-3).any()  # as large as fits
+    asked = LettersTask(LettersTask.Config(text="hello", height=0.005))
+    asked.use_arm(ARM)
+    asked.reset(X0, reach)
+    assert asked.placement["scale"] == 1.0 and asked.placement["letters_in_parts"] == 5
+    no_arm = LettersTask(LettersTask.Config(text="hello"))  # without an arm: 5 mm as before
+    lo, hi = bbox(no_arm.drawing(together=False).groups[0])
+    assert hi[1] - lo[1] == pytest.approx(0.005, abs=1e-5)
 
 
 def test_the_pen_is_lifted_through_every_travel():
@@ -154,11 +216,16 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     assert all(e["mean_xy_mm"] <= 0.3 for e in letters)
     # the first letter after the move (o) is as good as the one before it (n), within noise
     assert letters[1]["mean_xy_mm"] <= 2 * letters[0]["mean_xy_mm"] + 0.05
-    run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z"], phase=2)
+    run = jacctl.load_run(tmp_path / "r", ["t", "phase", "contact", "pen", "arm_z",
+                                           "x_true_z"], phase=2)
     st = run.steps
-    lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the travel between strokes
-    down = st["pen"] > 0.5  # writing: the arm holds the pen pressed in by arm.press, 1 mm
-    assert np.allclose(st["arm_z"][down], -0.001, atol=1e-6)
+    lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the first lift
+    down = st["pen"] > 0.5  # writing
+    # each stroke starts with the tip arm.press (1 mm) into the sheet, whose top is where
+    # the tip was at tracking start: the arm lowers until the pen touches, then presses
+    starts = np.flatnonzero(np.diff(down.astype(int)) == 1) + 1
+    depth = st["x_true_z"][0] - st["x_true_z"][starts]
+    assert len(starts) >= 3 and np.all(np.abs(depth - 0.001) < 3e-4), depth
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
     # the sheet comes up under the lifted pen: no touch before the first lowering (it
     # marked the page where the excitation had left the tip)

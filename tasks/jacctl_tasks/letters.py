@@ -84,6 +84,7 @@ from . import hershey
 from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, place
 
 ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+DEFAULT_HEIGHT = 0.005  # cap height (m) when task.height is 0
 MAX_LETTERS = 2000  # letters in one run (text x repeat); the alphabet takes ~9 min at 1 mm/s
 
 # A small path language for the glyphs: M x y | L x y | C x1 y1 x2 y2 x y |
@@ -198,7 +199,11 @@ class LettersTask(PathTask):
                           choices=("futural", "futuram", "rowmans", "scripts", "capitals"))
         corner: float = param(35.0, "tangent turn (deg) above which the pen slows to a stop "
                               "(a Hershey arc turns ~20 deg a vertex)", "[0, 180]")
-        height: float = param(0.005, "letter (cap) height (m)", "(0, 0.1]")
+        height: float = param(0.0, "letter (cap) height (m); 0 = 5 mm, or with an arm that "
+                              "moves the largest up to 5 mm at which every letter fits the "
+                              "fingers' reach at one placement (a height asked for is written "
+                              "at that size, a letter larger than the reach in parts)",
+                              "[0, 0.1]")
         spacing: float = param(0.3, "gap between capitals on a line (fraction of the height; "
                                "a Hershey glyph carries its own)", "[0, 5]")
         layout: str = param("auto", "line: side by side; inplace: each letter centred in the "
@@ -227,6 +232,8 @@ class LettersTask(PathTask):
             raise JacctlError(f"task.text x task.repeat is {n} letters; at most {MAX_LETTERS} "
                               "are allowed in one run")
         self.text = " ".join([text] * config.repeat)
+        self.auto_size = config.height == 0  # the arm's placement may scale it to the reach
+        self.cap = float(config.height) or DEFAULT_HEIGHT
         up = self.font is None
         self.letters = [(i, ch.upper() if up else ch) for i, ch in enumerate(self.text)
                         if ch not in " \n"]
@@ -240,17 +247,17 @@ class LettersTask(PathTask):
         moving = self.arm is not None and self.arm.moves
         width = float(c.sheet[0]) if moving and len(c.sheet) == 2 else np.inf
         if self.font is not None:
-            return Drawing(self.font.layout(self.text, c.height, together, width),
+            return Drawing(self.font.layout(self.text, self.cap, together, width),
                            together=together)
 
         def advance(ch):
-            return ((0.6 if ch == " " else glyph_width(ch.upper())) + c.spacing) * c.height
+            return ((0.6 if ch == " " else glyph_width(ch.upper())) + c.spacing) * self.cap
 
         groups = []
-        at = hershey.origins(self.text, advance, hershey.LINE_PITCH * c.height, width)
+        at = hershey.origins(self.text, advance, hershey.LINE_PITCH * self.cap, width)
         for i, (ch, o) in enumerate(zip(self.text, at)):
             if ch not in " \n":
-                groups.append([glyph_stroke(ch.upper(), c.height, o if together else (0, 0),
+                groups.append([glyph_stroke(ch.upper(), self.cap, o if together else (0, 0),
                                             f"{i}:{ch.upper()}")])
         return Drawing(groups, together=together)
 

@@ -9,7 +9,10 @@ paper plane, in metres. :class:`PathTask` turns it into a reference:
   unit is centred in the box's xy extent, shrunk by ``margin`` on every side. A
   drawing that does not fit at its requested size raises :class:`jacctl.JacctlError`
   (``fit = "refuse"``) or is scaled down uniformly until it fits (``fit = "shrink"``);
-  it is never scaled up. z stays at ``x0``'s z throughout.
+  it is never scaled up. z stays at ``x0``'s z throughout. With an arm that moves
+  (:meth:`PathTask.use_arm`) the drawing keeps its size: each letter is placed in the
+  reach by the arm, and one larger than the reach is written in parts
+  (:func:`parts_that_fit`), the arm moving between them.
 * **Pen travel.** The tip moves from ``x0`` to the first stroke and from the end of
   each stroke to the start of the next as straight moves at the same speed (in the
   plane: z is not lifted). The reference is therefore continuous everywhere.
@@ -163,6 +166,19 @@ class Transformed(Segment):
         return self.scale * self.seg.deriv(u)
 
 
+class Part(Segment):
+    """The stretch ``u`` in [a, b] of a segment, reparametrised to [0, 1]."""
+
+    def __init__(self, seg: Segment, a: float, b: float):
+        self.seg, self.a, self.b = seg, float(a), float(b)
+
+    def point(self, u):
+        return self.seg.point(self.a + (self.b - self.a) * np.asarray(u, float))
+
+    def deriv(self, u):
+        return (self.b - self.a) * self.seg.deriv(self.a + (self.b - self.a) * np.asarray(u, float))
+
+
 # ----------------------------------------------------------------------------- drawings
 
 
@@ -221,6 +237,75 @@ def bbox(strokes: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
             p = seg.point(u)
             lo, hi = np.minimum(lo, p.min(axis=0)), np.maximum(hi, p.max(axis=0))
     return lo, hi
+
+
+def parts_that_fit(strokes: list[Stroke], room) -> list[list[Stroke]]:
+    """The strokes, in drawing order, in as few consecutive runs as fit ``room`` (xy
+    extent, m) each, the runs as even as that count allows: a group that fits is one run,
+    and a stroke too large is cut (into :class:`Part` segments; the cut's two sides meet
+    on the sheet), so a letter 1 % taller than the room is written in two halves, not in
+    a whole and a sliver."""
+    room = np.asarray(room, float)
+    if not np.all(room > 0):
+        raise JacctlError(f"no room to write in ({_dims(room)})")
+    runs = _greedy_runs(strokes, room)
+    if len(runs) > 1:  # the smallest room that needs no more runs (the count is monotone)
+        a, b = 0.0, 1.0
+        for _ in range(12):
+            f = (a + b) / 2
+            if len(_greedy_runs(strokes, f * room, room)) <= len(runs):
+                b = f
+            else:
+                a = f
+        runs = _greedy_runs(strokes, b * room, room)
+    return runs
+
+
+def _greedy_runs(strokes: list[Stroke], room, sampled=None) -> list[list[Stroke]]:
+    """Runs that each fit ``room``, each as long as it can be: a run closes where the next
+    point would leave its box. Points are checked at least every ``sampled / 20`` (default
+    ``room``) along each segment."""
+    step = float(np.min(room if sampled is None else sampled)) / 20
+    runs: list[list[Stroke]] = []
+    run: list[Stroke] = []
+    lo = hi = None
+
+    def fits(a, b):
+        return bool(np.all(b - a <= room + 1e-12))
+
+    for st in strokes:
+        segs: list[Segment] = []
+        for seg in st.segments:
+            n = max(32, math.ceil(seg.length() / step))
+            u = np.linspace(0.0, 1.0, n + 1)
+            p = seg.point(u)
+            i0 = 0  # the current part of seg starts at u[i0]
+            while True:
+                a = p[i0:] if lo is None else np.vstack([[lo, hi], p[i0:]])
+                cut_lo, cut_hi = np.minimum.accumulate(a), np.maximum.accumulate(a)
+                if lo is not None:
+                    cut_lo, cut_hi = cut_lo[2:], cut_hi[2:]
+                ok = np.all(cut_hi - cut_lo <= room + 1e-12, axis=1)
+                bad = np.flatnonzero(~ok)
+                if not bad.size:  # the rest of seg fits
+                    lo, hi = cut_lo[-1], cut_hi[-1]
+                    segs.append(seg if i0 == 0 else Part(seg, u[i0], 1.0))
+                    break
+                j = i0 + int(bad[0])  # p[j] is the first point that does not fit
+                if j - 1 > i0:
+                    segs.append(Part(seg, u[i0], u[j - 1]))
+                i0 = max(i0, j - 1)
+                if segs:
+                    run.append(Stroke(segs, st.label))
+                if run:
+                    runs.append(run)
+                run, segs = [], []
+                lo = hi = p[i0]
+        if segs:
+            run.append(Stroke(segs, st.label))
+    if run:
+        runs.append(run)
+    return runs
 
 
 def normalise(strokes: list[Stroke], size: float) -> list[Stroke]:
@@ -475,12 +560,16 @@ class PathConfig:
     place: str = param("center", "where to write: centred in the reach box measured during "
                        "the excitation, or starting at the tip", choices=("center", "tip"))
     fit: str = param("shrink", "if the path does not fit the reach box: shrink it "
-                     "uniformly, or refuse (error)", choices=("shrink", "refuse"))
+                     "uniformly, or refuse (error); with an arm that moves nothing is shrunk: a "
+                     "letter larger than the reach is written in parts (refuse: error)",
+                     choices=("shrink", "refuse"))
     margin: float = param(0.0, "margin kept inside the reach box per side, as a fraction of "
                           "its size (negative: the path may exceed the box)", "[-1, 0.45]")
     arm_fill: float = param(0.8, "with an arm that moves: the largest fraction of the reach "
-                            "box (each axis) one letter may fill; a letter as tall as the box "
-                            "drove the fingers past the joints the excitation explored",
+                            "box (each axis) the fingers write in at one placement of the "
+                            "arm; a letter larger than that is written in parts, the arm "
+                            "moving between them (a letter as tall as the box drove the "
+                            "fingers past the joints the excitation explored)",
                             "(0, 1]")
     sheet: tuple[float, ...] = param((0.1, 0.1), "the sheet (m, width height), centred where "
                                      "the pen first touches it: with an arm that moves, the "
@@ -575,45 +664,54 @@ class PathTask(Task):
         units = [bbox(g) for g in groups] if not self._drawing.together or len(groups) > 1 \
             else [(lo, hi)]
         unit = np.max([h - lw for lw, h in units], axis=0)
-        k = 1.0
         reach = None if reach is None else np.asarray(reach, float)
         if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
             reach = None
+        room = None
         if reach is not None:
             room = (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin) * c.arm_fill
-            with np.errstate(divide="ignore", invalid="ignore"):
-                need = np.where(unit > 0, room / unit, np.inf)
-            k = float(min(1.0, need.min()))
-            if k < 1.0 - 1e-9 and (c.fit == "refuse" or k <= 0):
+            if c.fit == "refuse" and not getattr(self, "auto_size", False) and \
+                    np.any(unit > room + 1e-12):
                 raise JacctlError(
                     f"{self.what}: a letter ({_dims(unit)}) does not fit {c.arm_fill:g} of "
                     f"the fingers' reach measured during the excitation "
                     f"({_dims(reach[1] - reach[0])}, task.arm_fill); make it smaller or set "
-                    "task.fit=shrink")
+                    "task.fit=shrink to write it in parts")
             centre = (reach[0, :2] + reach[1, :2]) / 2
         else:
             centre = x0[:2]
+        k, fit_room = 1.0, room
+        if room is not None and getattr(self, "auto_size", False):
+            # no size asked for: the largest up to the default at which every letter fits
+            with np.errstate(divide="ignore", invalid="ignore"):
+                k = float(min(1.0, np.where(unit > 0, room / unit, np.inf).min()))
+            fit_room = room * (1 + 1e-3)  # the same letters sampled more finely: no parts
         if np.any(k * size > sheet + 1e-12):
             raise JacctlError(
                 f"{self.what}: {_dims(k * size)} does not fit the sheet ({_dims(sheet)}, "
                 "task.sheet); write less, smaller (task.height), or on a larger sheet")
         mid = (lo + hi) / 2
-        placed, offsets = [], []
+        placed, split = [], 0
         for g in groups:
             st = [s.transformed(k, x0[:2] - k * mid) for s in g]
-            glo, ghi = bbox(st)
-            off = (glo + ghi) / 2 - centre
-            if np.any(np.abs(off) > a.reach + 1e-9):
-                raise JacctlError(
-                    f"{self.what}: a letter lies {1e3 * float(np.abs(off).max()):.1f} mm from "
-                    f"the start, beyond the arm's reach of {1e3 * a.reach:g} mm (arm.reach)")
-            placed.append((off, st))
-            offsets.append(off)
+            runs = [st] if room is None else parts_that_fit(st, fit_room)
+            split += len(runs) > 1
+            for run in runs:
+                glo, ghi = bbox(run)
+                off = (glo + ghi) / 2 - centre
+                if np.any(np.abs(off) > a.reach + 1e-9):
+                    raise JacctlError(
+                        f"{self.what}: a letter lies {1e3 * float(np.abs(off).max()):.1f} mm "
+                        f"from the start, beyond the arm's reach of {1e3 * a.reach:g} mm "
+                        "(arm.reach)")
+                placed.append((off, run))
         rec = {"scale": round(k, 6), "placed": "on the sheet, each letter in the reach by the "
-               "arm", "size_mm": _mm(size * k), "letter_mm": _mm(unit * k),
-               "sheet_mm": _mm(sheet)}
+               "arm (in parts where it is larger)", "size_mm": _mm(k * size),
+               "letter_mm": _mm(k * unit),
+               "sheet_mm": _mm(sheet), "placements": len(placed), "letters_in_parts": split}
         if reach is not None:
             rec["reach_mm"] = _mm(reach[1, :2] - reach[0, :2])
+            rec["part_mm"] = _mm(room)
         return placed, rec
 
     def arm_plan(self):

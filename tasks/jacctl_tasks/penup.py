@@ -1,6 +1,7 @@
 """Pen up, pen down: strokes joined by lifts, with the arm stepping the hand between letters.
 
-A drawing's placement units (the letters of a text) are each given an arm offset ``o_k``
+A drawing's placement units (the letters of a text; the parts of a letter larger than the
+fingers' reach, :func:`~.paths.parts_that_fit`) are each given an arm offset ``o_k``
 that puts the unit's centre at the centre of the fingers' reach box; the fingers write
 every stroke at the requested size inside their reach, the arm only moves between units.
 In the paper frame the reference is the fingers' part ``r`` (hand frame) plus the arm's

@@ -12,6 +12,13 @@ height drift, not a whole run's as the sheet's own 3 mm press without an arm doe
 twin's "hello" (orca-sim through the camera at the paper's sensing) 1 mm wrote the word
 10-30 % closer (mean xy) than 3 mm in each of 8 judged seeds both completed
 (docs/results.md).
+
+Each lowering is guarded, as a real arm's is with a force sensor or the camera's height:
+when the hand does not control the height (xy on paper) the arm goes down until the pen
+touches and then ``press`` further, wherever the uncontrolled height has taken the tip
+relative to the hand since the last stroke (the simulation reads that from the tip's true
+height and the sheet's; the lifts and travel after it keep the same correction). Without
+it, a run's height drift moved the tip off the sheet or 2 mm into it within a word.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ class SimArm(Arm):
         self.info = ArmInfo(moves=True, lift=c.lift, speed=c.speed, settle_s=c.settle_s,
                             reach=c.reach)
         self.hand = None
+        self._dz = 0.0  # the height correction of the last lowering (m)
 
     def attach(self, hand) -> None:
         from .hand import MujocoHand
@@ -70,9 +78,21 @@ class SimArm(Arm):
         if np.any(np.abs(o) > self.config.reach + 1e-9):
             raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
                               f"of {1e3 * self.config.reach:g} mm (arm.reach)")
+        hand = self.hand
         if self.config.lift == 0 or o[2] < self.where()[2]:  # setting the pen down
-            self.hand.raise_sheet()  # the sheet was kept away while the pen was up
-        self.hand.mount.move(self.hand.time, o, max(float(duration), 1e-3))
+            hand.raise_sheet()  # the sheet was kept away while the pen was up
+            top = hand.sheet_top()
+            down = float(o[2]) < self.config.lift / 2 - self.info.press  # to writing height
+            if top is not None and down and "z" not in hand.axes:
+                # a guarded lowering: down until the pen touches, then ``press`` further,
+                # wherever the uncontrolled height has taken the tip relative to the hand
+                h = float(hand.true_tip()[2]) - float(self.where()[2])
+                self._dz = (top - self.info.press - h) - float(o[2])
+        o = o + np.array([0.0, 0.0, self._dz])
+        if np.any(np.abs(o) > self.config.reach + 1e-9):
+            raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
+                              f"of {1e3 * self.config.reach:g} mm (arm.reach)")
+        hand.mount.move(hand.time, o, max(float(duration), 1e-3))
 
     def where(self) -> np.ndarray:
         return self.hand.mount.offset(self.hand.time) if self.hand is not None else np.zeros(3)

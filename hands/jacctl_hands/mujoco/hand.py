@@ -155,6 +155,7 @@ class MujocoHand(SimulatedHand):
         self.ink: list[tuple[float, float, float]] = []  # (t, x, y) while the tip touches paper
         self._touch = False
         self._sheet = None  # where the sheet goes once an arm has lifted the pen (raise_sheet)
+        self._sheet_up = False
         self.mount = Mount(model) if self.mount_joints else None
         self._last_contact_t = self.data.time
 
@@ -275,7 +276,15 @@ class MujocoHand(SimulatedHand):
         if self._sheet is not None and self.paper_geom >= 0:
             body = int(self.model.geom_bodyid[self.paper_geom])
             self.data.mocap_pos[self.model.body_mocapid[body]] = self._sheet
+            self._sheet_up = True
         self._sheet = None
+
+    def sheet_top(self) -> float | None:
+        """Height of the sheet's surface (m, world), once it is up; None without one."""
+        if self.paper_geom < 0 or not self._sheet_up:
+            return None
+        body = int(self.model.geom_bodyid[self.paper_geom])
+        return float(self.data.mocap_pos[self.model.body_mocapid[body]][2])
 
     def paper_press(self) -> float:
         """How far the paper is pressed into the tip when it comes up (m); a hand with a
