@@ -176,7 +176,8 @@ class Part(Segment):
         return self.seg.point(self.a + (self.b - self.a) * np.asarray(u, float))
 
     def deriv(self, u):
-        return (self.b - self.a) * self.seg.deriv(self.a + (self.b - self.a) * np.asarray(u, float))
+        u = self.a + (self.b - self.a) * np.asarray(u, float)
+        return (self.b - self.a) * self.seg.deriv(u)
 
 
 # ----------------------------------------------------------------------------- drawings
@@ -269,10 +270,6 @@ def _greedy_runs(strokes: list[Stroke], room, sampled=None) -> list[list[Stroke]
     runs: list[list[Stroke]] = []
     run: list[Stroke] = []
     lo = hi = None
-
-    def fits(a, b):
-        return bool(np.all(b - a <= room + 1e-12))
-
     for st in strokes:
         segs: list[Segment] = []
         for seg in st.segments:
