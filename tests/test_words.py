@@ -105,7 +105,8 @@ def test_no_height_asked_is_the_largest_that_fits_the_reach_and_one_asked_is_kep
     room = np.array(rec["part_mm"])
     assert rec["placements"] == 5 and rec["letters_in_parts"] == 0  # each letter whole
     assert 0.4 < rec["scale"] < 0.7 and np.all(np.array(rec["letter_mm"]) <= room + 1e-3)
-    assert np.isclose(rec["letter_mm"], room, atol=1e-3).any()  # as large as fits
+    assert np.isclose(rec["letter_mm"], room, rtol=2e-3).any()  # as large as fits
+    assert rec["height_mm"] == pytest.approx(5.0 * rec["scale"], abs=1e-3)
     asked = LettersTask(LettersTask.Config(text="hello", height=0.005))
     asked.use_arm(ARM)
     asked.reset(X0, reach)

@@ -81,7 +81,7 @@ import numpy as np
 from jacctl import JacctlError, Plugin, hookimpl, param
 
 from . import hershey
-from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, place
+from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, bbox, place
 
 ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 DEFAULT_HEIGHT = 0.005  # cap height (m) when task.height is 0
@@ -264,8 +264,25 @@ class LettersTask(PathTask):
     def _timeline(self, x0, reach):
         c = self.config
         if self.arm is not None and self.arm.moves:  # the arm places every letter
+            if self.auto_size:
+                self.cap = DEFAULT_HEIGHT
             self._drawing = self.drawing(together=True)
-            return super()._timeline(x0, reach)
+            room = self.arm_room(reach)
+            k = 1.0
+            if self.auto_size and room is not None:
+                # no height asked: the largest up to the default at which every letter fits
+                # the reach whole (a hair under it, so that no letter is cut in parts), laid
+                # out again at that height so that lines wrap at the sheet's width
+                unit = np.max([hi - lo for lo, hi in map(bbox, self._drawing.groups)], axis=0)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    k = float(min(1.0, np.where(unit > 0, room / unit, np.inf).min()))
+                k *= 1 - 1e-3
+                self.cap = k * DEFAULT_HEIGHT
+                self._drawing = self.drawing(together=True)
+            tr = super()._timeline(x0, reach)
+            self.placement["scale"] = round(k, 6)  # of the default height, if none was asked
+            self.placement["height_mm"] = round(1e3 * self.cap, 3)
+            return tr
         self._drawing = self.drawing()
         if c.layout == "auto" and reach is not None:
             try:  # a line, if the whole text fits at the requested height

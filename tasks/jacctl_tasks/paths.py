@@ -648,6 +648,15 @@ class PathTask(Task):
                                 lift=a.lift, hand_lift=0.0, settle_s=a.settle_s,
                                 press=getattr(a, "press", 0.0))
 
+    def arm_room(self, reach):
+        """The xy extent the fingers write in at one placement of the arm (m), from the
+        reach box; None without a usable box."""
+        reach = None if reach is None else np.asarray(reach, float)
+        if reach is None or reach.shape != (2, 3) or not np.isfinite(reach).all():
+            return None
+        c = self.config
+        return (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin) * c.arm_fill
+
     def _arm_units(self, groups, x0, reach):
         """Each group at its place on the sheet (the drawing at its size, centred at the tip
         ``x0``) with the arm offset that puts it in the middle of the reach box."""
@@ -664,11 +673,9 @@ class PathTask(Task):
         reach = None if reach is None else np.asarray(reach, float)
         if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
             reach = None
-        room = None
+        room = self.arm_room(reach)
         if reach is not None:
-            room = (reach[1, :2] - reach[0, :2]) * (1.0 - 2.0 * c.margin) * c.arm_fill
-            if c.fit == "refuse" and not getattr(self, "auto_size", False) and \
-                    np.any(unit > room + 1e-12):
+            if c.fit == "refuse" and np.any(unit > room + 1e-12):
                 raise JacctlError(
                     f"{self.what}: a letter ({_dims(unit)}) does not fit {c.arm_fill:g} of "
                     f"the fingers' reach measured during the excitation "
@@ -677,21 +684,15 @@ class PathTask(Task):
             centre = (reach[0, :2] + reach[1, :2]) / 2
         else:
             centre = x0[:2]
-        k, fit_room = 1.0, room
-        if room is not None and getattr(self, "auto_size", False):
-            # no size asked for: the largest up to the default at which every letter fits
-            with np.errstate(divide="ignore", invalid="ignore"):
-                k = float(min(1.0, np.where(unit > 0, room / unit, np.inf).min()))
-            fit_room = room * (1 + 1e-3)  # the same letters sampled more finely: no parts
-        if np.any(k * size > sheet + 1e-12):
+        if np.any(size > sheet + 1e-12):
             raise JacctlError(
-                f"{self.what}: {_dims(k * size)} does not fit the sheet ({_dims(sheet)}, "
+                f"{self.what}: {_dims(size)} does not fit the sheet ({_dims(sheet)}, "
                 "task.sheet); write less, smaller (task.height), or on a larger sheet")
         mid = (lo + hi) / 2
         placed, split = [], 0
         for g in groups:
-            st = [s.transformed(k, x0[:2] - k * mid) for s in g]
-            runs = [st] if room is None else parts_that_fit(st, fit_room)
+            st = [s.transformed(1.0, x0[:2] - mid) for s in g]
+            runs = [st] if room is None else parts_that_fit(st, room)
             split += len(runs) > 1
             for run in runs:
                 glo, ghi = bbox(run)
@@ -702,9 +703,8 @@ class PathTask(Task):
                         f"from the start, beyond the arm's reach of {1e3 * a.reach:g} mm "
                         "(arm.reach)")
                 placed.append((off, run))
-        rec = {"scale": round(k, 6), "placed": "on the sheet, each letter in the reach by the "
-               "arm (in parts where it is larger)", "size_mm": _mm(k * size),
-               "letter_mm": _mm(k * unit),
+        rec = {"scale": 1.0, "placed": "on the sheet, each letter in the reach by the arm (in "
+               "parts where it is larger)", "size_mm": _mm(size), "letter_mm": _mm(unit),
                "sheet_mm": _mm(sheet), "placements": len(placed), "letters_in_parts": split}
         if reach is not None:
             rec["reach_mm"] = _mm(reach[1, :2] - reach[0, :2])
