@@ -58,7 +58,8 @@ def test_a_sensor_that_sets_no_truth(tmp_path):
 def test_a_refusal_after_the_excitation_exits_1_with_the_rows(tmp_path):
     r = subprocess.run([sys.executable, "-m", "jacctl.cli", "run", "--task", "letters",
                         "--text", "ABCDEFGHIJKLMNOP", "--set", "task.layout=line",
-                        "--set", "task.fit=refuse", "--quiet", "--no-figures",
+                        "--set", "task.fit=refuse", "--set", "task.height=0.006",
+                        "--quiet", "--no-figures",
                         "--out", str(tmp_path / "r")], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
