@@ -68,6 +68,7 @@ class SimArm(Arm):
         self.hand = hand
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
+        self._dz = 0.0
         if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
             self.info = dataclasses.replace(self.info, press=float(self.config.press))
 
@@ -75,9 +76,6 @@ class SimArm(Arm):
         o = np.asarray(offset, float)
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise JacctlError(f"arm sim: offset {o} is not three finite numbers")
-        if np.any(np.abs(o) > self.config.reach + 1e-9):
-            raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
-                              f"of {1e3 * self.config.reach:g} mm (arm.reach)")
         hand = self.hand
         if self.config.lift == 0 or o[2] < self.where()[2]:  # setting the pen down
             hand.raise_sheet()  # the sheet was kept away while the pen was up
