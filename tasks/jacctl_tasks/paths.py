@@ -703,9 +703,10 @@ class PathTask(Task):
                         f"from the start, beyond the arm's reach of {1e3 * a.reach:g} mm "
                         "(arm.reach)")
                 placed.append((off, run))
-        rec = {"scale": 1.0, "placed": "on the sheet, each letter in the reach by the arm (in "
-               "parts where it is larger)", "size_mm": _mm(size), "letter_mm": _mm(unit),
-               "sheet_mm": _mm(sheet), "placements": len(placed), "letters_in_parts": split}
+        rec = {"scale": 1.0, "placed": "on the sheet, each placement unit (a letter) in the "
+               "reach by the arm, in parts where it is larger", "size_mm": _mm(size),
+               "letter_mm": _mm(unit), "sheet_mm": _mm(sheet), "placements": len(placed),
+               "letters_in_parts": split}
         if reach is not None:
             rec["reach_mm"] = _mm(reach[1, :2] - reach[0, :2])
             rec["part_mm"] = _mm(room)
