@@ -240,6 +240,11 @@ def bbox(strokes: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def largest_unit(groups: list[list[Stroke]]) -> np.ndarray:
+    """The xy extent of the largest placement unit (each axis on its own), m."""
+    return np.max([hi - lo for lo, hi in map(bbox, (g for g in groups if g))], axis=0)
+
+
 def parts_that_fit(strokes: list[Stroke], room) -> list[list[Stroke]]:
     """The strokes, in drawing order, in as few consecutive runs as fit ``room`` (xy
     extent, m) each, the runs as even as that count allows: a group that fits is one run,
@@ -667,13 +672,9 @@ class PathTask(Task):
         sheet = np.asarray(c.sheet, float)
         if sheet.shape != (2,) or not np.all(sheet > 0):
             raise JacctlError(f"task.sheet={c.sheet}: expected width and height (m) > 0")
-        units = [bbox(g) for g in groups] if not self._drawing.together or len(groups) > 1 \
-            else [(lo, hi)]
-        unit = np.max([h - lw for lw, h in units], axis=0)
-        reach = None if reach is None else np.asarray(reach, float)
-        if reach is not None and (reach.shape != (2, 3) or not np.isfinite(reach).all()):
-            reach = None
+        unit = largest_unit(groups)
         room = self.arm_room(reach)
+        reach = None if room is None else np.asarray(reach, float)
         if reach is not None:
             if c.fit == "refuse" and np.any(unit > room + 1e-12):
                 raise JacctlError(
