@@ -81,7 +81,8 @@ import numpy as np
 from jacctl import JacctlError, Plugin, hookimpl, param
 
 from . import hershey
-from .paths import Cubic, Drawing, PathConfig, PathTask, Stroke, largest_unit, place
+from .paths import (Cubic, Drawing, PathConfig, PathTask, Stroke, fit_scale, largest_unit,
+                    place)
 
 ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 DEFAULT_HEIGHT = 0.005  # cap height (m) when task.height is 0
@@ -273,10 +274,7 @@ class LettersTask(PathTask):
                 # no height asked: the largest up to the default at which every letter fits
                 # the reach whole (a hair under it, so that no letter is cut in parts), laid
                 # out again at that height so that lines wrap at the sheet's width
-                unit = largest_unit(self._drawing.groups)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    k = float(min(1.0, np.where(unit > 0, room / unit, np.inf).min()))
-                k *= 1 - 1e-3
+                k = fit_scale(largest_unit(self._drawing.groups), room) * (1 - 1e-3)
                 self.cap = k * DEFAULT_HEIGHT
                 self._drawing = self.drawing(together=True)
             tr = super()._timeline(x0, reach)

@@ -240,6 +240,13 @@ def bbox(strokes: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def fit_scale(extent, room) -> float:
+    """The largest scale, at most 1, at which ``extent`` fits ``room`` (each axis)."""
+    extent, room = np.asarray(extent, float), np.asarray(room, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(min(1.0, np.where(extent > 0, room / extent, np.inf).min()))
+
+
 def largest_unit(groups: list[list[Stroke]]) -> np.ndarray:
     """The xy extent of the largest placement unit (each axis on its own), m."""
     return np.max([hi - lo for lo, hi in map(bbox, (g for g in groups if g))], axis=0)
@@ -347,9 +354,7 @@ def place(drawing: Drawing, x0, reach=None, *, fit: str = "shrink", margin: floa
     lo_r, hi_r = reach[0, :2], reach[1, :2]
     room = (hi_r - lo_r) * (1.0 - 2.0 * margin)
     centre = (lo_r + hi_r) / 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        need = np.where(size > 0, room / size, np.inf)
-    k = float(min(1.0, need.min()))
+    k = fit_scale(size, room)
     if k < 1.0 - 1e-9 and (fit == "refuse" or k <= 0):
         unit = "each letter" if not drawing.together and len(units) > 1 else what
         usable = f", usable {_dims(room)} with margin {margin:g}" if margin else ""
