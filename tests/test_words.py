@@ -233,3 +233,41 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     assert not (st["contact"][: int(np.argmax(lifted))] > 0.5).any()
     # the sheet is the run's output: written without the figures too
     assert (tmp_path / "r" / "page.png").is_file() and not (tmp_path / "r" / "path.png").exists()
+
+
+def test_xyz_grasp_poses_are_remade_for_a_run_in_xy():
+    """Wuji's grasp was made for xyz: its height eats the poses' joint budget (max_dq), so
+    in the plane the four axis poses reach 0.6-1.25 mm and the diagonals 3 mm, a band. For a
+    run in xy (paper) the poses are made for xy: every one carries the tip the search's
+    amplitude (3 mm along its in-plane direction) within max_dq; an xy grasp is kept."""
+    from jacctl_hands.grasping.description import search_params
+    from jacctl_hands.mujoco import Grasp
+    from jacctl_hands.orca_sim import OrcaSimHand
+    from jacctl_hands.wuji import DATA, WujiHand
+
+    g = Grasp.load(DATA)
+    sp = search_params(WujiHand.DESCRIPTION["search"])
+    J = g.jacobian[:2]
+    before = np.linalg.norm((g.grip_poses - g.q0) @ J.T, axis=1)
+    assert g.axes == "xyz" and before[:4].max() < 0.0015  # the band
+    xy = g.for_axes("xy", sp["amplitude"], sp["max_dq"])
+    moved = (xy.grip_poses - g.q0) @ J.T
+    assert xy.axes == "xy" and np.allclose(np.linalg.norm(moved, axis=1), 0.003 * np.array(
+        [1, 1, 1, 1, np.sqrt(2), np.sqrt(2)]) / np.sqrt(2), rtol=1e-6)
+    assert np.abs(xy.grip_poses - g.q0).max() <= sp["max_dq"] + 1e-12
+    assert g.for_axes("xyz", sp["amplitude"], sp["max_dq"]) is g
+    orca = Grasp.load(OrcaSimHand.DESCRIPTION["grasp"])
+    assert orca.axes == "xy" and orca.for_axes("xy", 0.003, 0.05) is orca
+
+
+@pytest.mark.slow
+def test_wuji_writes_text_on_paper(tmp_path):
+    """With its xyz grasp's poses the excitation swept a band, J's other in-plane direction
+    came out of it 60 times too weak, and every text on paper diverged (9 of 9, seeds
+    2421-2808); with poses made for xy it completes."""
+    res = jacctl.run(hand="wuji", task="letters", seed=3, out=tmp_path / "r", figures=False,
+                     set={"task": {"text": "on"}, "hand": {"surface": "paper"}})
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert [e["status"] for e in s["letters"]] == ["completed"] * 2
+    assert all(e["mean_xy_mm"] <= 0.3 for e in s["letters"]), s["letters"]

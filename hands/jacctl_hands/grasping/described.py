@@ -25,7 +25,7 @@ from ..mujoco import Grasp, MujocoHand, MujocoHandConfig
 from ..mujoco.actuators import profile_grasp
 from ..mujoco.hand import check_joint_set
 from ..mujoco.scene import DEFAULT_SCENE
-from .description import HandDescription
+from .description import HandDescription, search_params
 from .fingers import finger_names
 from .scene import Scene, build_spec
 
@@ -162,6 +162,8 @@ class DescribedHand(MujocoHand):
                         f"hand {desc.name!r}" + (" (fingers only)" if fingers else ""),
                         f"; make one with: jacctl grasp --hand {self.plugin_name} "
                         f"--fingers-only ... --out FILE" if fingers else "")
+        sp = search_params(desc.search)  # xyz poses for a run in xy: remade for xy
+        grasp = grasp.for_axes(desc.axes, float(sp["amplitude"]), float(sp["max_dq"]))
         grasp = self._fit_grasp(grasp, lambda p, g: build_spec(
             desc, {**g.scene, "actuator": p}, keyframe=(g.qpos, g.ctrl)).compile(), path)
         spec = build_spec(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))

@@ -87,7 +87,7 @@ def _candidate(desc: HandDescription, S: Scene, d, ctrl, squeeze: float, p: dict
     poses = grip_poses(J, ctrl[S.ids], float(p["amplitude"]), axes=desc.axes,
                        max_dq=float(p["max_dq"]))
     dj = dict(qpos=d.qpos.tolist(), ctrl=ctrl.tolist(), controlled=list(desc.controlled),
-              grip_poses=poses.tolist(), q0=ctrl[S.ids].tolist(),
+              axes=desc.axes, grip_poses=poses.tolist(), q0=ctrl[S.ids].tolist(),
               command_jacobian_mm_per_rad=(1e3 * J).round(3).tolist(),
               sweep=dict(duration_s=15.0, settle_s=3.0, spline="catmull-rom uniform",
                          points="q0, pose1..pose6, q0"),

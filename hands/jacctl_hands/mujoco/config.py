@@ -3,6 +3,7 @@ MuJoCo hand has) and the grasp file it loads (:class:`Grasp`, :func:`check_joint
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,13 +62,22 @@ class MujocoHandConfig:
 
 @dataclass(frozen=True)
 class Grasp:
-    """A pen grasp: the keyframe, the controlled actuators and the excitation poses."""
+    """A pen grasp: the keyframe, the controlled actuators and the excitation poses.
+
+    ``axes`` are the task axes its poses were made for ("" where the file does not say:
+    a described hand's file made before it did says it by the number of its singular
+    values), ``jacobian`` its settled command Jacobian (3 x N, m/rad) and ``q0`` the
+    controlled commands the poses start from (None where absent): from them
+    :meth:`for_axes` remakes the poses for a run that controls fewer axes."""
 
     qpos: np.ndarray
     ctrl: np.ndarray
     controlled: tuple[str, ...]
     grip_poses: np.ndarray
     scene: dict
+    axes: str = ""
+    jacobian: np.ndarray | None = None
+    q0: np.ndarray | None = None
 
     @classmethod
     def load(cls, path: str | Path) -> "Grasp":
@@ -79,11 +89,35 @@ class Grasp:
                 controlled=tuple(d["controlled"]),
                 grip_poses=np.asarray(d["grip_poses"], float),
                 scene=dict(d.get("scene", {})),
+                axes=str(d.get("axes") or {2: "xy", 3: "xyz"}.get(
+                    len(d.get("singular_values_m_per_rad", ())), "")),
+                jacobian=(np.asarray(d["command_jacobian_mm_per_rad"], float) / 1e3
+                          if "command_jacobian_mm_per_rad" in d else None),
+                q0=np.asarray(d["q0"], float) if "q0" in d else None,
             )
         except FileNotFoundError:
             raise JacctlError(f"grasp file {path} does not exist") from None
         except (ValueError, KeyError, TypeError) as exc:
             raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
+
+
+    def for_axes(self, axes: str, amplitude: float, max_dq: float) -> "Grasp":
+        """This grasp with its excitation poses made for ``axes`` when its own were made
+        for more (xyz poses, a run on paper that controls xy): the same grip poses
+        (:func:`~jacctl_hands.grasping.poses.grip_poses`, ``amplitude`` and ``max_dq`` as
+        the grasp search made them) on the axes the run controls. An xyz pose spends its
+        joint budget on the height too, so on Wuji (whose height is its weak direction)
+        ``max_dq`` cut the in-plane poses to 0.6-1.25 mm on the axes while the two
+        diagonals went 2.1 mm: the excitation swept a diagonal band, J's other in-plane
+        direction came out of it at 1.3 mm/rad against a settled 80, and text on paper
+        diverged. Unchanged where the poses are already for ``axes`` or cannot be made."""
+        if (not self.axes or not set(axes) < set(self.axes) or self.jacobian is None
+                or self.q0 is None):
+            return self
+        from ..grasping.poses import grip_poses
+
+        poses = grip_poses(self.jacobian, self.q0, amplitude, axes=axes, max_dq=max_dq)
+        return dataclasses.replace(self, grip_poses=poses, axes=axes)
 
 
 def check_joint_set(path, have, want, label: str, hint: str = "") -> None:
