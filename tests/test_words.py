@@ -241,6 +241,7 @@ def test_xyz_grasp_poses_are_remade_for_a_run_in_xy():
     run in xy (paper) the poses are made for xy: every one carries the tip the search's
     amplitude (3 mm along its in-plane direction) within max_dq; an xy grasp is kept."""
     from jacctl_hands.grasping.description import search_params
+    from jacctl_hands.grasping.poses import poses_for_axes
     from jacctl_hands.mujoco import Grasp
     from jacctl_hands.orca_sim import OrcaSimHand
     from jacctl_hands.wuji import DATA, WujiHand
@@ -250,14 +251,14 @@ def test_xyz_grasp_poses_are_remade_for_a_run_in_xy():
     J = g.jacobian[:2]
     before = np.linalg.norm((g.grip_poses - g.q0) @ J.T, axis=1)
     assert g.axes == "xyz" and before[:4].max() < 0.0015  # the band
-    xy = g.for_axes("xy", sp["amplitude"], sp["max_dq"])
+    xy = poses_for_axes(g, "xy", sp["amplitude"], sp["max_dq"])
     moved = (xy.grip_poses - g.q0) @ J.T
     assert xy.axes == "xy" and np.allclose(np.linalg.norm(moved, axis=1), 0.003 * np.array(
         [1, 1, 1, 1, np.sqrt(2), np.sqrt(2)]) / np.sqrt(2), rtol=1e-6)
     assert np.abs(xy.grip_poses - g.q0).max() <= sp["max_dq"] + 1e-12
-    assert g.for_axes("xyz", sp["amplitude"], sp["max_dq"]) is g
+    assert poses_for_axes(g, "xyz", sp["amplitude"], sp["max_dq"]) is g
     orca = Grasp.load(OrcaSimHand.DESCRIPTION["grasp"])
-    assert orca.axes == "xy" and orca.for_axes("xy", 0.003, 0.05) is orca
+    assert orca.axes == "xy" and poses_for_axes(orca, "xy", 0.003, 0.05) is orca
 
 
 @pytest.mark.slow

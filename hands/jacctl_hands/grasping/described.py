@@ -27,6 +27,7 @@ from ..mujoco.hand import check_joint_set
 from ..mujoco.scene import DEFAULT_SCENE
 from .description import HandDescription, search_params
 from .fingers import finger_names
+from .poses import poses_for_axes
 from .scene import Scene, build_spec
 
 #: gains used when a description gives none: none. The estimator's and the controller's
@@ -163,7 +164,7 @@ class DescribedHand(MujocoHand):
                         f"; make one with: jacctl grasp --hand {self.plugin_name} "
                         f"--fingers-only ... --out FILE" if fingers else "")
         sp = search_params(desc.search)  # xyz poses for a run in xy: remade for xy
-        grasp = grasp.for_axes(desc.axes, float(sp["amplitude"]), float(sp["max_dq"]))
+        grasp = poses_for_axes(grasp, desc.axes, float(sp["amplitude"]), float(sp["max_dq"]))
         grasp = self._fit_grasp(grasp, lambda p, g: build_spec(
             desc, {**g.scene, "actuator": p}, keyframe=(g.qpos, g.ctrl)).compile(), path)
         spec = build_spec(desc, grasp.scene, keyframe=(grasp.qpos, grasp.ctrl))

@@ -13,6 +13,8 @@ the excitation.
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 
@@ -73,3 +75,21 @@ def reach_poses(J, q0, reach_mm: dict, fraction: float, z: float = 0.0005, axes=
                        z * np.sign(d[2])])
         out.append(np.asarray(q0, float) + Jw @ dx[rows])
     return np.array(out)
+
+
+def poses_for_axes(grasp, axes: str, amplitude: float, max_dq: float):
+    """``grasp`` (a :class:`~jacctl_hands.mujoco.Grasp`) with its excitation poses made for
+    ``axes`` when its own were made for more (xyz poses, a run on paper that controls xy):
+    :func:`grip_poses` from the grasp's own settled Jacobian and grip, with the ``amplitude``
+    and ``max_dq`` the grasp search used, on the axes the run controls. An xyz pose spends
+    its joint budget on the height too: on Wuji, whose height is its weak direction,
+    ``max_dq`` cut the in-plane part of the axis poses to 0.6-1.25 mm while the two in-plane
+    diagonals went 3 mm, so the excitation swept a diagonal band, J's other in-plane
+    direction came out of it at 1.3 mm/rad against a settled 80, and text on paper
+    diverged. Unchanged where the poses are already for ``axes`` or cannot be made (a file
+    without its axes, Jacobian or grip)."""
+    if (not grasp.axes or not set(axes) < set(grasp.axes) or grasp.jacobian is None
+            or grasp.q0 is None):
+        return grasp
+    poses = grip_poses(grasp.jacobian, grasp.q0, amplitude, axes=axes, max_dq=max_dq)
+    return dataclasses.replace(grasp, grip_poses=poses, axes=axes)

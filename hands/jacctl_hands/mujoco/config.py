@@ -3,7 +3,6 @@ MuJoCo hand has) and the grasp file it loads (:class:`Grasp`, :func:`check_joint
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,7 +67,8 @@ class Grasp:
     a described hand's file made before it did says it by the number of its singular
     values), ``jacobian`` its settled command Jacobian (3 x N, m/rad) and ``q0`` the
     controlled commands the poses start from (None where absent): from them
-    :meth:`for_axes` remakes the poses for a run that controls fewer axes."""
+    :func:`jacctl_hands.grasping.poses.poses_for_axes` remakes the poses for a run that
+    controls fewer axes."""
 
     qpos: np.ndarray
     ctrl: np.ndarray
@@ -99,25 +99,6 @@ class Grasp:
             raise JacctlError(f"grasp file {path} does not exist") from None
         except (ValueError, KeyError, TypeError) as exc:
             raise JacctlError(f"grasp file {path} is not a jacctl grasp: {exc}") from None
-
-
-    def for_axes(self, axes: str, amplitude: float, max_dq: float) -> "Grasp":
-        """This grasp with its excitation poses made for ``axes`` when its own were made
-        for more (xyz poses, a run on paper that controls xy): the same grip poses
-        (:func:`~jacctl_hands.grasping.poses.grip_poses`, ``amplitude`` and ``max_dq`` as
-        the grasp search made them) on the axes the run controls. An xyz pose spends its
-        joint budget on the height too, so on Wuji (whose height is its weak direction)
-        ``max_dq`` cut the in-plane poses to 0.6-1.25 mm on the axes while the two
-        diagonals went 2.1 mm: the excitation swept a diagonal band, J's other in-plane
-        direction came out of it at 1.3 mm/rad against a settled 80, and text on paper
-        diverged. Unchanged where the poses are already for ``axes`` or cannot be made."""
-        if (not self.axes or not set(axes) < set(self.axes) or self.jacobian is None
-                or self.q0 is None):
-            return self
-        from ..grasping.poses import grip_poses
-
-        poses = grip_poses(self.jacobian, self.q0, amplitude, axes=axes, max_dq=max_dq)
-        return dataclasses.replace(self, grip_poses=poses, axes=axes)
 
 
 def check_joint_set(path, have, want, label: str, hint: str = "") -> None:
