@@ -41,8 +41,11 @@ and again when tracking starts, from which ``rls`` derives its noise variance.
 A supervisor ends the run early and leaves the hand holding still when
 * the sensor is stale: no valid measurement for ``stale_periods`` periods, or only
   measurements older than ``stale_s`` -> "aborted";
-* the tracking error (as measured) stays above ``diverge_mm`` for ``diverge_s``,
-  or the hand reports the pen lost -> "diverged";
+* the tracking error (as measured) is above ``diverge_mm`` for ``diverge_s`` more than it
+  has been below it since (time above counts up, time below counts down to zero: a moment's
+  dip does not restart the count; an unbroken count let the twin write a letter at 8.6 mm,
+  up to 40 mm off, and call the run completed), or the hand reports the pen lost ->
+  "diverged";
 * a command is not finite (NaN/inf) -> "aborted" (:mod:`jacctl.limits`);
 * a plugin's linear algebra fails (a singular matrix) -> "aborted";
 * the user interrupts (Ctrl-C) -> "aborted", and the KeyboardInterrupt goes on to the caller
@@ -105,8 +108,8 @@ class RunConfig:
     duration: float = param(0.0, "tracking time (s); 0 = the task's own duration",
                             f"[0, {MAX_TRACKING_S:.0f}]")
     diverge_mm: float = param(5.0, "tracking error that counts toward divergence (mm)", "(0, inf)")
-    diverge_s: float = param(2.0, "time above diverge_mm that ends a run as diverged (s)",
-                             "(0, inf)")
+    diverge_s: float = param(2.0, "time above diverge_mm, less the time below it since, that "
+                             "ends a run as diverged (s)", "(0, inf)")
     stale_periods: int = param(5, "sensor periods without a valid update before abort", "[1, inf)")
     stale_s: float = param(0.5, "oldest measurement the loop acts on (s); older ones count "
                                 "as missing", "(0, inf)")
@@ -454,7 +457,7 @@ class Loop:
             if not hand.pen_held():
                 out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"
                 return
-            bad_s = bad_s + dt if err_mm > cfg.diverge_mm and not busy else 0.0
+            bad_s = bad_s + dt if err_mm > cfg.diverge_mm and not busy else max(0.0, bad_s - dt)
             if bad_s > cfg.diverge_s:
                 out.status = "diverged"
                 out.reason = (

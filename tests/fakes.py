@@ -179,6 +179,43 @@ class LineTask(Task):
         return {"line_rows": len(t)}
 
 
+class AwayTask(LineTask):
+    """A reference ``offset`` m away from the start along +x, back on the start for
+    ``dip_s`` from ``dip_at`` (and again for ``dip_s`` from ``dip2_at`` when that is >= 0)."""
+
+    @dataclass(frozen=True)
+    class Config:
+        duration: float = param(3.0, "s", "(0, 28800]")
+        offset: float = param(0.01, "m", "[0, 1]")
+        dip_at: float = param(1.5, "s", "[0, inf)")
+        dip_s: float = param(0.1, "s", "[0, inf)")
+
+    def reset(self, x0, reach=None):
+        self.x0 = np.array(x0, float)
+
+    def reference(self, t):
+        c = self.config
+        away = not (c.dip_at <= t < c.dip_at + c.dip_s)
+        return self.x0 + np.array([c.offset if away else 0.0, 0.0, 0.0]), np.zeros(3)
+
+
+class HoldController:
+    """A controller that never moves the hand."""
+
+    @dataclass(frozen=True)
+    class Config:
+        pass
+
+    def __init__(self, config=Config()):
+        pass
+
+    def reset(self, info, q0):
+        pass
+
+    def step(self, J, x, x_ref, xdot_ref, q_cmd, q, dt):
+        return q_cmd
+
+
 class NanController:
     """A controller that proposes NaN from its third step on."""
 
@@ -202,7 +239,8 @@ class _Plugins:
     def jacctl_plugins(self):
         return [Plugin("hand", "linear", LinearHand), Plugin("sensor", "truthless",
                                                               TruthlessSensor),
-                Plugin("task", "line", LineTask), Plugin("controller", "nan", NanController)]
+                Plugin("task", "line", LineTask), Plugin("controller", "nan", NanController),
+                Plugin("task", "away", AwayTask), Plugin("controller", "hold", HoldController)]
 
 
 FAST = {"run": {"settle_s": 0.1, "sweep_s": 0.6, "excite_settle_s": 0.1}}

@@ -208,3 +208,19 @@ def test_the_summary_records_versions_command_and_revision(tmp_path):
                           text=True)
     if head.returncode == 0 and (root / ".git").exists():
         assert s["git_revision"].startswith(head.stdout.strip())
+
+
+@pytest.mark.parametrize("dip_at,dip_s,ends", [(1.5, 0.1, "diverged"), (1.5, 1.0, "completed")])
+def test_a_moment_back_on_the_path_does_not_restart_the_divergence_count(tmp_path, dip_at,
+                                                                          dip_s, ends):
+    """10 mm off (run.diverge_mm 5) except for ``dip_s`` from 1.5 s: time above counts up,
+    time below counts down. A 0.1 s dip between 1.5 s and 1.4 s away (the twin wrote a
+    letter at 8.6 mm, 40 mm off, past a dip like it) is diverged at ~2.1 s; a 1 s dip
+    between 1.5 s and 1.5 s away (2.5 s above in all) leaves at most 1.5 s: completed."""
+    res = run(tmp_path, task="away", controller="hold",
+              set=sets(task__duration=3.0 + dip_s - 0.1, task__dip_at=dip_at,
+                       task__dip_s=dip_s))
+    s = res.summary
+    assert s["status"] == ends, s["reason"]
+    if ends == "diverged":
+        assert "tracking error above 5.0 mm for 2.0 s" in s["reason"]
