@@ -181,7 +181,7 @@ class LineTask(Task):
 
 class AwayTask(LineTask):
     """A reference ``offset`` m away from the start along +x, back on the start for
-    ``dip_s`` from ``dip_at`` (and again for ``dip_s`` from ``dip2_at`` when that is >= 0)."""
+    ``dip_s`` from ``dip_at``."""
 
     @dataclass(frozen=True)
     class Config:
@@ -216,18 +216,11 @@ class HoldController:
         return q_cmd
 
 
-class NanController:
+class NanController(HoldController):
     """A controller that proposes NaN from its third step on."""
 
-    @dataclass(frozen=True)
-    class Config:
-        pass
-
-    def __init__(self, config=Config()):
+    def __init__(self, config=HoldController.Config()):
         self.k = 0
-
-    def reset(self, info, q0):
-        pass
 
     def step(self, J, x, x_ref, xdot_ref, q_cmd, q, dt):
         self.k += 1
