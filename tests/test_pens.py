@@ -174,3 +174,34 @@ def test_the_pen_s_friction_is_its_contacts_friction_and_the_paper_s_at_the_tip(
     grip = [f for g, f in fr.items() if pen in g and paper not in g]
     assert grip and all(f == pytest.approx(0.4) for f in grip)
     assert fr[frozenset((pen, paper))] == pytest.approx(m.geom_friction[paper, 0])
+
+
+
+@pytest.mark.parametrize("hand", ["wuji", "orca-sim"])
+def test_a_run_meets_the_pen_at_one_point_per_fingertip(hand):
+    """MuJoCo 4 gives a mesh fingertip pressed into the pen capsule one or two contact
+    points (multiccd), and which it is flips as the finger rolls on the pen: on paper
+    Wuji's pen turned at each flip, 17 times a second, and strokes began with a 0.8 mm
+    scribble. A run has one point per pair; ``hand.multiccd=true`` gives MuJoCo's several,
+    as the grasp search has them."""
+    import mujoco
+
+    from jacctl_hands.orca_sim import OrcaSimHand
+
+    cls = {"wuji": WujiHand, "orca-sim": OrcaSimHand}[hand]
+
+    def points(**kw):
+        h = cls(cls.Config(markers=False, **kw))
+        h.open(np.random.default_rng(0))
+        m, d = h.model, h.data
+        mujoco.mj_forward(m, d)
+        n: dict = {}
+        for c in d.contact[:d.ncon]:
+            g = frozenset(map(int, c.geom))
+            if g & h.pen_geoms and not g <= h.pen_geoms:
+                n[g] = n.get(g, 0) + 1
+        return n
+
+    one = points()
+    assert len(one) >= 3 and set(one.values()) == {1}, one
+    assert max(points(multiccd=True).values()) >= 2

@@ -272,3 +272,19 @@ def test_wuji_writes_text_on_paper(tmp_path):
     assert s["status"] == "completed", s["reason"]
     assert [e["status"] for e in s["letters"]] == ["completed"] * 2
     assert all(e["mean_xy_mm"] <= 0.3 for e in s["letters"]), s["letters"]
+
+
+@pytest.mark.slow
+def test_wuji_s_ink_stays_on_its_letters(tmp_path):
+    """A mesh fingertip met the pen at one or two contact points and which it was flipped
+    as the finger rolled (``hand.multiccd=true``, MuJoCo 4's default): the pen turned at
+    each flip and Wuji's strokes on paper began with a scribble; on this text the ink went
+    0.82 mm off the letters. With one point per pair (the runs' default) it stays within
+    0.22 mm."""
+    res = jacctl.run(hand="wuji", task="letters", seed=2814, out=tmp_path / "r", figures=False,
+                     set={"task": {"text": "lux"}, "hand": {"surface": "paper"}})
+    assert res.summary["status"] == "completed", res.summary["reason"]
+    st = np.genfromtxt(tmp_path / "r" / "steps.csv", delimiter=",", names=True)
+    ink = (st["contact"] > 0.5) & (st["phase"] == 2)
+    off = 1e3 * np.hypot(st["x_true_x"] - st["x_ref_x"], st["x_true_y"] - st["x_ref_y"])[ink]
+    assert ink.sum() > 500 and off.max() <= 0.4, off.max()

@@ -38,6 +38,10 @@ class MujocoHandConfig:
                           "asset (the model's own servos), xc330 (orca-sim: Dynamixel "
                           "XC330-M288 through the tendons; docs/hands.md)",
                           choices=PROFILE_NAMES)
+    multiccd: bool = param(False, "several contact points per pair of convex geoms in the "
+                           "run (MuJoCo 4's multiccd, what the grasp search uses); false: one "
+                           "point per pair, which cannot flip between one and two as a mesh "
+                           "fingertip rolls on the pen (docs/hands.md, contact points)")
     # the simulation's idealisations, to measure what each buys (docs/results.md)
     sim_noslip: int = param(-1, "noslip solver iterations; -1 = the scene's", "[-1, 1000]")
     sim_cone: str = param("", "friction cone; empty = the scene's",

@@ -198,13 +198,17 @@ class MujocoHand(SimulatedHand):
                      grip_poses=poses, scene={**grasp.scene, "actuator": want})
 
     def _idealise(self, model: mujoco.MjModel) -> None:
-        """Apply the ``sim_*`` overrides of the scene's contact and servo settings."""
+        """Apply ``multiccd`` and the ``sim_*`` overrides of the scene's contact and servo
+        settings."""
         c = self.config
         if c.sim_noslip >= 0:
             model.opt.noslip_iterations = c.sim_noslip
         if c.sim_cone:
             model.opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
                               "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[c.sim_cone]
+        multi = int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)  # docs/hands.md, contact points
+        model.opt.disableflags = (int(model.opt.disableflags) & ~multi) if c.multiccd \
+            else (int(model.opt.disableflags) | multi)
         if c.sim_servo_scale != 1.0:
             pos = model.actuator_biastype == int(mujoco.mjtBias.mjBIAS_AFFINE)
             model.actuator_gainprm[pos, 0] *= c.sim_servo_scale
