@@ -265,25 +265,17 @@ def test_xyz_grasp_poses_are_remade_for_a_run_in_xy():
 def test_wuji_writes_text_on_paper(tmp_path):
     """With its xyz grasp's poses the excitation swept a band, J's other in-plane direction
     came out of it 60 times too weak, and every text on paper diverged (9 of 9, seeds
-    2421-2808); with poses made for xy it completes."""
-    res = jacctl.run(hand="wuji", task="letters", seed=3, out=tmp_path / "r", figures=False,
-                     set={"task": {"text": "on"}, "hand": {"surface": "paper"}})
-    s = res.summary
-    assert s["status"] == "completed", s["reason"]
-    assert [e["status"] for e in s["letters"]] == ["completed"] * 2
-    assert all(e["mean_xy_mm"] <= 0.3 for e in s["letters"]), s["letters"]
-
-
-@pytest.mark.slow
-def test_wuji_s_ink_stays_on_its_letters(tmp_path):
-    """A mesh fingertip met the pen at one or two contact points and which it was flipped
-    as the finger rolled (``hand.multiccd=true``, MuJoCo 4's default): the pen turned at
-    each flip and Wuji's strokes on paper began with a scribble; on this text the ink went
-    0.82 mm off the letters. With one point per pair (the runs' default) it stays within
-    0.22 mm."""
+    2421-2808); with poses made for xy it completes (this text too diverges without them:
+    checked). And the ink stays on the letters: when a mesh fingertip met the pen at one or
+    two contact points, flipping as the finger rolled (``hand.multiccd=true``, MuJoCo 4's
+    default), the pen turned at each flip, strokes began with a scribble and this text's
+    ink went 0.82 mm off its letters; with one point per pair (the runs' default) 0.22 mm."""
     res = jacctl.run(hand="wuji", task="letters", seed=2814, out=tmp_path / "r", figures=False,
                      set={"task": {"text": "lux"}, "hand": {"surface": "paper"}})
-    assert res.summary["status"] == "completed", res.summary["reason"]
+    s = res.summary
+    assert s["status"] == "completed", s["reason"]
+    assert [e["status"] for e in s["letters"]] == ["completed"] * 3
+    assert all(e["mean_xy_mm"] <= 0.3 for e in s["letters"]), s["letters"]
     st = np.genfromtxt(tmp_path / "r" / "steps.csv", delimiter=",", names=True)
     ink = (st["contact"] > 0.5) & (st["phase"] == 2)
     off = 1e3 * np.hypot(st["x_true_x"] - st["x_ref_x"], st["x_true_y"] - st["x_ref_y"])[ink]
