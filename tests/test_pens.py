@@ -176,7 +176,6 @@ def test_the_pen_s_friction_is_its_contacts_friction_and_the_paper_s_at_the_tip(
     assert fr[frozenset((pen, paper))] == pytest.approx(m.geom_friction[paper, 0])
 
 
-
 @pytest.mark.parametrize("hand", ["wuji", "orca-sim"])
 def test_a_run_meets_the_pen_at_one_point_per_fingertip(hand):
     """MuJoCo 4 gives a mesh fingertip pressed into the pen capsule one or two contact
