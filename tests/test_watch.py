@@ -112,6 +112,26 @@ def test_video_of_a_short_run_and_its_replay(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_run_with_the_arm_replays_as_it_was_recorded(tmp_path):
+    """A text's run mounts the hand on the arm's slide joints (three more qpos): the replay
+    builds the same scene and renders what the live video showed."""
+    run, video = tmp_path / "run", tmp_path / "live.mp4"
+    r = jacctl("run", "--task", "letters", "--text", "i", "--surface", "paper", "--duration",
+               "3", "--set", "run.sweep_s=1", "--set", "run.excite_settle_s=0.5", "--quiet",
+               "--no-figures", "--out", str(run), "--video", str(video), "--video-fps", "10",
+               "--video-size", "160x120")
+    assert r.returncode == 0, r.stderr
+    assert load_run(run).summary["arm"]["moves"] > 0  # the arm lifted and moved the pen
+    replayed = tmp_path / "replay.mp4"
+    r = jacctl("replay", str(run), "--video", str(replayed), "--fps", "10", "--size", "160x120")
+    assert r.returncode == 0, r.stderr
+    (_, live), (_, again) = frames(video), frames(replayed)
+    assert len(again) == len(live) > 20
+    for a, b in zip(live[::5], again[::5]):
+        assert np.abs(a.astype(int) - b).mean() < 2.0
+
+
+@pytest.mark.slow
 def test_closing_the_viewer_stops_the_run_like_ctrl_c(tmp_path, monkeypatch):
     import mujoco.viewer
     from jacctl_watch import viewer

@@ -41,6 +41,11 @@ def replay(run_dir, video, fps, size):
     p = jacctl.plan(file=run_dir / "config.toml")
     pm = jacctl.PluginManager()
     hand = pm.get("hand", p.names["hand"]).factory(p.configs["hand"])
+    task = pm.get("task", p.names["task"]).factory(p.configs["task"])
+    if p.names.get("arm") and task.needs_arm():  # as the loop did: the arm's mount joints
+        arm = pm.get("arm", p.names["arm"]).factory(p.configs["arm"])
+        if hasattr(arm, "attach"):
+            arm.attach(hand)
     hand.open(np.random.default_rng(p.run.seed))  # builds the scene; no physics is run
     model, data = getattr(hand, "model", None), getattr(hand, "data", None)
     if model is None or data is None:
