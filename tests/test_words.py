@@ -280,3 +280,46 @@ def test_wuji_writes_text_on_paper(tmp_path):
     ink = (st["contact"] > 0.5) & (st["phase"] == 2)
     off = 1e3 * np.hypot(st["x_true_x"] - st["x_ref_x"], st["x_true_y"] - st["x_ref_y"])[ink]
     assert ink.sum() > 500 and off.max() <= 0.4, off.max()
+
+
+@pytest.mark.slow
+def test_the_arm_holds_the_tip_pressed_into_the_sheet_while_the_fingers_move_it():
+    """In xy on paper the fingers do not control the height, and a finger's motion lifts
+    the tip off the sheet or pushes it in. The sim arm's height servo (``arm.follow_s``)
+    keeps the tip ``press`` into the sheet through it; set down once and held (0), the tip
+    goes where the fingers take it. Real MuJoCo: Wuji, its grip, the mount's slide joints."""
+    from jacctl_hands.mujoco.arm import SimArm
+
+    p = jacctl.plan({"hand": "wuji"}, sets={"hand": {"surface": "paper"}})
+    pm = jacctl.PluginManager()
+
+    def tip_after(follow, joint, dq):
+        hand = pm.get("hand", "wuji").factory(p.configs["hand"])
+        arm = SimArm(SimArm.Config(follow_s=follow))
+        arm.attach(hand)
+        info = hand.open(np.random.default_rng(0))
+        arm.open(hand)
+        hand.command(info.q_grip)
+        hand.advance(hand.time + 0.5)
+        hand.on_phase("track")
+        arm.move(np.array([0.0, 0.0, 0.006]), 0.3)  # lifted, as a text starts
+        hand.advance(hand.time + 0.5)
+        arm.move(np.zeros(3), 0.3)  # set down: a guarded lowering, `press` into the sheet
+        hand.advance(hand.time + 0.8)
+        target = hand.sheet_top() - arm.info.press
+        q = info.q_grip.copy()
+        q[info.joints.index(joint)] += dq
+        hand.command(q)
+        hand.advance(hand.time + 1.0)  # one call: the servo acts every 20 ms anyway
+        hand.read()
+        out = float(hand.true_tip()[2]) - target, hand.touching()
+        hand.close()
+        return out
+
+    moves = (("thumb_cmc_flex", 0.1), ("index_mcp_abd", 0.1), ("middle_mcp_flex", 0.1))
+    held = [tip_after(0.1, j, dq) for j, dq in moves]
+    assert all(abs(dz) < 1e-4 and touching for dz, touching in held), held
+    free = [tip_after(0.0, j, dq) for j, dq in moves]
+    assert free[0][0] > 2e-3 and not free[0][1], free  # lifted off: no ink
+    assert free[1][0] > 5e-4 and not free[1][1], free
+    assert free[2][0] < -3e-4, free  # pushed 0.3 mm further in

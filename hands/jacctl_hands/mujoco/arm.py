@@ -19,6 +19,18 @@ touches and then ``press`` further, wherever the uncontrolled height has taken t
 relative to the hand since the last stroke (the simulation reads that from the tip's true
 height and the sheet's; the lifts and travel after it keep the same correction). Without
 it, a run's height drift moved the tip off the sheet or 2 mm into it within a word.
+
+While the pen is down the arm then holds it there (``follow_s``, 0.1 s): a height servo
+moves the mount up or down so that the tip stays ``press`` into the sheet however the
+fingers' uncontrolled height moves it, as an arm under force control, or a spring-loaded
+pen holder, keeps a pen on the page (the simulation servos on the tip's true height; a
+real arm would on its force sensor or the camera's tip height). It moves the hand
+vertically only, so the tip's path in the plane stays the fingers' (``in_hand_share`` is
+over the plane), and it is not a move: the estimator keeps learning through it. Set down
+once per stroke and held (``follow_s`` 0, the previous behaviour), the tip left the sheet
+for 0-13 % of the written path on Wuji and for up to 31 % on orca-sim with the XC330
+servos, whose lag moves the height after the lowering has measured it (docs/results.md,
+"The arm holds the pen on the page").
 """
 
 from __future__ import annotations
@@ -48,6 +60,10 @@ class SimArm(Arm):
         press: float = param(0.001, "how far the arm presses the pen into the sheet each "
                              "time it sets it down (m); without an arm the sheet is pressed "
                              "by hand.paper_press once, for the whole run", "[0, 0.01]")
+        follow_s: float = param(0.1, "time constant of the arm's height servo while the pen "
+                                "is down (s): it keeps the tip pressed by `press` however "
+                                "the uncontrolled height moves it; 0 = the pen set down once "
+                                "per stroke and held there", "[0, 10]")
 
     def __init__(self, config: Config = Config()):
         self.config = c = config
@@ -55,6 +71,7 @@ class SimArm(Arm):
                             reach=c.reach)
         self.hand = None
         self._dz = 0.0  # the height correction of the last lowering (m)
+        self._down = None  # the mount's height where the last lowering left it (m)
 
     def attach(self, hand) -> None:
         from .hand import MujocoHand
@@ -68,7 +85,7 @@ class SimArm(Arm):
         self.hand = hand
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
-        self._dz = 0.0
+        self._dz, self._down = 0.0, None
         if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
             self.info = dataclasses.replace(self.info, press=float(self.config.press))
 
@@ -77,6 +94,10 @@ class SimArm(Arm):
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise JacctlError(f"arm sim: offset {o} is not three finite numbers")
         hand = self.hand
+        if self._down is not None:  # the height servo's correction since the lowering stays
+            self._dz += float(self.where()[2]) - self._down
+            self._down = None
+        follow = False
         if self.config.lift == 0 or o[2] < self.where()[2]:  # setting the pen down
             hand.raise_sheet()  # the sheet was kept away while the pen was up
             top = hand.sheet_top()
@@ -86,11 +107,18 @@ class SimArm(Arm):
                 # wherever the uncontrolled height has taken the tip relative to the hand
                 h = float(hand.true_tip()[2]) - float(self.where()[2])
                 self._dz = (top - self.info.press - h) - float(o[2])
+                follow = self.config.follow_s > 0
         o = o + np.array([0.0, 0.0, self._dz])
         if np.any(np.abs(o) > self.config.reach + 1e-9):
             raise JacctlError(f"arm sim: offset {np.round(1e3 * o, 2)} mm is beyond its reach "
                               f"of {1e3 * self.config.reach:g} mm (arm.reach)")
         hand.mount.move(hand.time, o, max(float(duration), 1e-3))
+        if follow:  # once down: hold the tip `press` into the sheet (the true tip's height)
+            target = top - self.info.press
+            tip = hand.tip_id
+            hand.mount.hold_height(lambda d: float(d.site_xpos[tip][2]) - target,
+                                   self.config.follow_s, self.config.speed)
+            self._down = float(o[2])
 
     def where(self) -> np.ndarray:
         return self.hand.mount.offset(self.hand.time) if self.hand is not None else np.zeros(3)

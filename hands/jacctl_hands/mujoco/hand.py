@@ -246,8 +246,12 @@ class MujocoHand(SimulatedHand):
         moving = mount is not None and mount.moving(self.data.time, self.data.time + n * dt)
         quiet = t0 < 0 or self.data.time + n * dt <= t0 or self.data.time >= t1
         if quiet and not moving and self.path is None:
-            if n > 0:
-                mujoco.mj_step(self.model, self.data, nstep=n)
+            k = n if mount is None else mount.steps_between_updates(dt, n)
+            while n > 0:  # the height servo (if on) acts every k steps, whoever calls
+                mujoco.mj_step(self.model, self.data, nstep=min(k, n))
+                n -= k
+                if n > 0:
+                    mount.apply(self.data)
             return
         for _ in range(n):  # step by step while a push may start or end, a move or a servo
             if self.path is not None:  # path runs

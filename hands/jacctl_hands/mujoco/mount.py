@@ -102,6 +102,22 @@ class Mount:
             self.dadr.append([int(model.jnt_dofadr[j]) for j in js])
         self.a = self.b = np.zeros(3)
         self.t0, self.T = 0.0, 1e-6  # at rest at the start
+        self.follow = None  # (height error of data, time constant, largest speed) or None
+
+    def hold_height(self, error, tau: float, vmax: float) -> None:
+        """Between moves, servo the mount's height so that ``error(data)`` (m, the pen's
+        height above where it should be) decays with time constant ``tau`` at no more than
+        ``vmax`` m/s; :meth:`move` (a lift) or :meth:`release` ends it."""
+        self.follow = (error, float(tau), float(vmax))
+
+    def release(self) -> None:
+        self.follow = None
+
+    def steps_between_updates(self, dt: float, n: int) -> int:
+        """Physics steps between two height-servo updates: a fifth of its time constant
+        (all ``n`` with the servo off)."""
+        return n if self.follow is None else max(1, int(round(0.2 * self.follow[1] / dt)))
+
 
     def move(self, t: float, target, duration: float) -> None:
         """Start a move at time ``t`` from where the mount is to ``target`` over
@@ -109,6 +125,7 @@ class Mount:
         self.a = self.offset(t)
         self.b = np.asarray(target, float).copy()
         self.t0, self.T = float(t), max(float(duration), 1e-6)
+        self.follow = None
 
     def _s(self, t: float) -> float:
         return min(max((t - self.t0) / self.T, 0.0), 1.0)
@@ -129,8 +146,18 @@ class Mount:
         return t1 >= self.t0 and t0 < self.t0 + self.T
 
     def apply(self, data: mujoco.MjData) -> None:
-        """Set the slides to the profile at ``data.time`` (position and velocity)."""
-        o, v = self.offset(data.time), self.velocity(data.time)
+        """Set the slides to the profile at ``data.time`` (position and velocity). With the
+        height servo on and no move under way: held where they are in x and y, and in z
+        given the servo's velocity, which the slide (its armature) keeps until the next
+        call: the servo acts once per control step, not per physics step."""
+        if self.follow is not None and not self.moving(data.time):
+            error, tau, vmax = self.follow
+            z = float(data.qpos[self.qadr[0][2]])  # where the last interval's velocity took it
+            self.a = self.b = np.array([self.b[0], self.b[1], z])
+            o = self.b
+            v = np.array([0.0, 0.0, float(np.clip(-error(data) / tau, -vmax, vmax))])
+        else:
+            o, v = self.offset(data.time), self.velocity(data.time)
         for q, d in zip(self.qadr, self.dadr):
             data.qpos[q] = o
             data.qvel[d] = v
