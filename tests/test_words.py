@@ -323,3 +323,53 @@ def test_the_arm_holds_the_tip_pressed_into_the_sheet_while_the_fingers_move_it(
     assert free[0][0] > 2e-3 and not free[0][1], free  # lifted off: no ink
     assert free[1][0] > 5e-4 and not free[1][1], free
     assert free[2][0] < -3e-4, free  # pushed 0.3 mm further in
+
+
+def test_a_pen_set_down_after_a_large_height_correction_is_still_set_down():
+    """The guarded lowering corrects the arm's height by wherever the uncontrolled height
+    has taken the tip; when that correction is larger than the lift, the lifted mount sits
+    below the plan's writing height, and the next lowering must still be seen as one (it
+    was compared with where the mount was, and orca-sim on XC330 servos then wrote strokes
+    in the air: 21-56 % of an A-Z). A stand-in hand whose tip is 9 mm above the mount."""
+    import dataclasses
+
+    from jacctl_hands.mujoco.arm import SimArm
+
+    class Mount:
+        def __init__(self):
+            self.z, self.holds, self.targets = np.zeros(3), 0, []
+
+        def offset(self, t):
+            return self.z.copy()
+
+        def move(self, t, target, duration):
+            self.z = np.asarray(target, float).copy()
+            self.targets.append(self.z.copy())
+
+        def hold_height(self, error, tau, vmax):
+            self.holds += 1
+
+    class Hand:
+        axes, time, tip_id = "xy", 0.0, 0
+
+        def __init__(self):
+            self.mount = Mount()
+
+        def raise_sheet(self):
+            pass
+
+        def sheet_top(self):
+            return 0.0
+
+        def true_tip(self):
+            return self.mount.z + np.array([0.0, 0.0, 0.009])
+
+    arm = SimArm()
+    arm.hand = Hand()
+    arm.info = dataclasses.replace(arm.info, press=0.001)
+    for o in ((0.0, 0.0, -0.001), (0.0, 0.0, 0.005), (0.004, 0.0, 0.005), (0.004, 0.0, -0.001)):
+        arm.move(np.array(o), 0.3)
+    m = arm.hand.mount
+    assert m.holds == 2  # both lowerings guarded and held
+    assert np.isclose(m.targets[-1][2], -0.010)  # the tip 1 mm into the sheet again
+    assert m.targets[1][2] - m.targets[0][2] == pytest.approx(0.006)  # a 6 mm lift

@@ -72,6 +72,7 @@ class SimArm(Arm):
         self.hand = None
         self._dz = 0.0  # the height correction of the last lowering (m)
         self._down = None  # the mount's height where the last lowering left it (m)
+        self._z = 0.0  # the height the plan asked of the last move (m, before corrections)
 
     def attach(self, hand) -> None:
         from .hand import MujocoHand
@@ -85,7 +86,7 @@ class SimArm(Arm):
         self.hand = hand
         if hand.mount is None:
             raise JacctlError("arm sim: the hand opened without its mount joints")
-        self._dz, self._down = 0.0, None
+        self._dz, self._down, self._z = 0.0, None, 0.0
         if hand.paper_geom >= 0:  # the arm, not the sheet coming up, presses the pen down
             self.info = dataclasses.replace(self.info, press=float(self.config.press))
 
@@ -98,7 +99,10 @@ class SimArm(Arm):
             self._dz += float(self.where()[2]) - self._down
             self._down = None
         follow = False
-        if self.config.lift == 0 or o[2] < self.where()[2]:  # setting the pen down
+        # setting the pen down: lower than the plan's last height (not than where the mount
+        # is: the corrections can take it below the plan's writing height)
+        lowering, self._z = o[2] < self._z, float(o[2])
+        if self.config.lift == 0 or lowering:
             hand.raise_sheet()  # the sheet was kept away while the pen was up
             top = hand.sheet_top()
             down = float(o[2]) < self.config.lift / 2 - self.info.press  # to writing height
