@@ -373,3 +373,4 @@ def test_a_pen_set_down_after_a_large_height_correction_is_still_set_down():
     assert m.holds == 2  # both lowerings guarded and held
     assert np.isclose(m.targets[-1][2], -0.010)  # the tip 1 mm into the sheet again
     assert m.targets[1][2] - m.targets[0][2] == pytest.approx(0.006)  # a 6 mm lift
+

@@ -20,17 +20,22 @@ relative to the hand since the last stroke (the simulation reads that from the t
 height and the sheet's; the lifts and travel after it keep the same correction). Without
 it, a run's height drift moved the tip off the sheet or 2 mm into it within a word.
 
-While the pen is down the arm then holds it there (``follow_s``, 0.1 s): a height servo
-moves the mount up or down so that the tip stays ``press`` into the sheet however the
-fingers' uncontrolled height moves it, as an arm under force control, or a spring-loaded
-pen holder, keeps a pen on the page (the simulation servos on the tip's true height; a
-real arm would on its force sensor or the camera's tip height). It moves the hand
-vertically only, so the tip's path in the plane stays the fingers' (``in_hand_share`` is
-over the plane), and it is not a move: the estimator keeps learning through it. Set down
-once per stroke and held (``follow_s`` 0, the previous behaviour), the tip left the sheet
-for 0-13 % of the written path on Wuji and for up to 31 % on orca-sim with the XC330
-servos, whose lag moves the height after the lowering has measured it (docs/results.md,
-"The arm holds the pen on the page").
+While the pen is down the arm can hold it there (``follow_s`` > 0, e.g. 0.1 s; off by
+default): a height servo moves the mount up or down so that the tip stays ``press`` into
+the sheet however the fingers' uncontrolled height moves it, as an arm under force
+control keeps a pen on the page (the simulation servos on the tip's true height; a real
+arm would on its force sensor or the camera's tip height). It moves the hand vertically
+only, so the tip's path in the plane stays the fingers' (``in_hand_share`` is over the
+plane), and it is not a move: the estimator keeps learning through it. Measured
+(docs/results.md, "The arm holds the pen on the page"): set down once per stroke and
+held, the tip leaves the sheet for 0-21 % of a Wuji text's written path and the page
+loses that ink; with the servo none, and Wuji's pages read exactly 8 of 8 against 5.
+It is off by default because on a soft grip it pushes too: orca-sim on the XC330 servos
+(one contact point per fingertip) turned the pen in its grip when the servo pressed the
+hand down to bring a tip back, the tip skidded 13 mm, and two of three A-Z runs
+diverged. Telling that from a finger raising the tip needs more than the tip's height
+(a guard on "the tip no longer follows the hand down" also stopped it following the
+fingers); a force-limited servo is the next step.
 """
 
 from __future__ import annotations
@@ -60,10 +65,10 @@ class SimArm(Arm):
         press: float = param(0.001, "how far the arm presses the pen into the sheet each "
                              "time it sets it down (m); without an arm the sheet is pressed "
                              "by hand.paper_press once, for the whole run", "[0, 0.01]")
-        follow_s: float = param(0.1, "time constant of the arm's height servo while the pen "
-                                "is down (s): it keeps the tip pressed by `press` however "
-                                "the uncontrolled height moves it; 0 = the pen set down once "
-                                "per stroke and held there", "[0, 10]")
+        follow_s: float = param(0.0, "time constant of the arm's height servo while the pen "
+                                "is down (s; 0.1 measured): it keeps the tip pressed by "
+                                "`press` however the uncontrolled height moves it; 0 = off, "
+                                "the pen set down once per stroke and held there", "[0, 10]")
 
     def __init__(self, config: Config = Config()):
         self.config = c = config
