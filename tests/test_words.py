@@ -364,7 +364,7 @@ def test_a_pen_set_down_after_a_large_height_correction_is_still_set_down():
         def true_tip(self):
             return self.mount.z + np.array([0.0, 0.0, 0.009])
 
-    arm = SimArm()
+    arm = SimArm(SimArm.Config(follow_s=0.1))  # the servo on: each lowering starts it
     arm.hand = Hand()
     arm.info = dataclasses.replace(arm.info, press=0.001)
     for o in ((0.0, 0.0, -0.001), (0.0, 0.0, 0.005), (0.004, 0.0, 0.005), (0.004, 0.0, -0.001)):
