@@ -330,7 +330,7 @@ def test_a_pen_set_down_after_a_large_height_correction_is_still_set_down():
     has taken the tip; when that correction is larger than the lift, the lifted mount sits
     below the plan's writing height, and the next lowering must still be seen as one (it
     was compared with where the mount was, and orca-sim on XC330 servos then wrote strokes
-    in the air: 21-56 % of an A-Z). A stand-in hand whose tip is 9 mm above the mount."""
+    in the air: 21-31 % of an A-Z). A stand-in hand whose tip is 9 mm above the mount."""
     import dataclasses
 
     from jacctl_hands.mujoco.arm import SimArm

@@ -107,17 +107,13 @@ class Mount:
     def hold_height(self, error, tau: float, vmax: float) -> None:
         """Between moves, servo the mount's height so that ``error(data)`` (m, the pen's
         height above where it should be) decays with time constant ``tau`` at no more than
-        ``vmax`` m/s; :meth:`move` (a lift) or :meth:`release` ends it."""
+        ``vmax`` m/s; the next :meth:`move` (a lift) ends it."""
         self.follow = (error, float(tau), float(vmax))
-
-    def release(self) -> None:
-        self.follow = None
 
     def steps_between_updates(self, dt: float, n: int) -> int:
         """Physics steps between two height-servo updates: a fifth of its time constant
         (all ``n`` with the servo off)."""
         return n if self.follow is None else max(1, int(round(0.2 * self.follow[1] / dt)))
-
 
     def move(self, t: float, target, duration: float) -> None:
         """Start a move at time ``t`` from where the mount is to ``target`` over
@@ -149,7 +145,7 @@ class Mount:
         """Set the slides to the profile at ``data.time`` (position and velocity). With the
         height servo on and no move under way: held where they are in x and y, and in z
         given the servo's velocity, which the slide (its armature) keeps until the next
-        call: the servo acts once per control step, not per physics step."""
+        call (every :meth:`steps_between_updates` physics steps)."""
         if self.follow is not None and not self.moving(data.time):
             error, tau, vmax = self.follow
             z = float(data.qpos[self.qadr[0][2]])  # where the last interval's velocity took it
