@@ -145,7 +145,9 @@ class Mount:
         """Set the slides to the profile at ``data.time`` (position and velocity). With the
         height servo on and no move under way: held where they are in x and y, and in z
         given the servo's velocity, which the slide (its armature) keeps until the next
-        call (every :meth:`steps_between_updates` physics steps)."""
+        call: every :meth:`steps_between_updates` physics steps where the hand steps the
+        physics in one piece, once per ``advance`` where it steps one by one (a servo path
+        such as ``xc330``, a push), i.e. once per control period."""
         if self.follow is not None and not self.moving(data.time):
             error, tau, vmax = self.follow
             z = float(data.qpos[self.qadr[0][2]])  # where the last interval's velocity took it
