@@ -8,7 +8,8 @@ One line per run: the text asked for (``task.text`` of its ``config.toml``), wha
 read, and the character error rate (Levenshtein distance over the text's length, spaces
 collapsed, case kept), then the status and the worst letter's mean xy (``summary.json``).
 RapidOCR (PaddleOCR's detection and recognition models on ONNX Runtime, CPU) ships its
-models in the wheel, so it runs offline. A run writes ``page.png`` with or without its
+models in the wheel, so it runs offline; its text-direction classifier is off (the page is
+upright). A run writes ``page.png`` with or without its
 figures; for a folder written before that (``--no-figures`` skipped it), ``--figures``
 makes the run's figures first (``jacctl.plots.write_figures``, page.png among them).
 """
@@ -63,7 +64,9 @@ def main() -> None:
             print(f"{run.name:<40} no page.png")
             continue
         text = tomllib.loads((run / "config.toml").read_text()).get("task", {}).get("text", "")
-        res, _ = engine(str(page))
+        # no text-direction classifier: a page is upright, and the classifier turned a
+        # perfect "nap 7" upside down into "L dbu" (Wuji, seed 3630)
+        res, _ = engine(str(page), use_cls=False)
         # lines top to bottom, each left to right, as a person reads the page
         boxes = sorted(res or [], key=lambda r: (round(r[0][0][1] / 40), r[0][0][0]))
         read = " ".join(r[1] for r in boxes)
