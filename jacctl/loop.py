@@ -7,6 +7,8 @@ Each step (paper Fig. 2, Sec. III; timing in docs/architecture.md "Timing")::
     age = now() - m.t                          # how old the measurement is
     if estimating and |x_e - x_prev - J dq| > 10 recent medians:  # an outlier (never 2 in a row)
         x_e, x = x_prev + J dq                 # not data; control on the prediction
+    if estimating and x_e is NaN:              # no raw frame (the sensor extrapolates)
+        x = x_prev + J dq                      # control on the commands' prediction
     q, qdot = hand.read()
     t_a, x_a = the capture ~run.pair_s before m.t # the pair's start (at least the previous)
     dq = q_eff(m.t) - q_eff(t_a)               # commands executed between the captures
@@ -354,10 +356,19 @@ class Loop:
                 continue
             misses = 0
             x = np.asarray(m.x, float) - base
-            outlier = False
+            outlier, ghost = False, None
             busy = stage.busy(m.t - t_start if tracking else None)  # the arm is moving
             # where the last frame and the commands since put the tip
-            if estimating and pair_ok and not busy:
+            if (estimating and prev_t is not None and not np.all(np.isfinite(x_e[axes]))
+                    and np.all(np.isfinite(prev_e[axes]))):
+                # no raw frame: the sensor's estimate is its own extrapolation of what it
+                # last took in, which may be the frame the gate refused (orca-sim through
+                # the camera, seed 3666: a 3 mm pose error refused here, then its filter's
+                # drift, 2 mm a frame, followed); the commands since say more
+                ghost = prev_e.copy()
+                ghost[axes] += est.J @ history.moved(prev_t, m.t)
+                x = prev_x + (ghost - prev_e)
+            elif estimating and pair_ok and not busy:
                 asked = est.J @ history.moved(prev_t, m.t)
                 if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction
@@ -452,7 +463,7 @@ class Loop:
             err_mm = 1e3 * float(np.linalg.norm((x_ref - x)[axes])) if tracked else 0.0
             if self.progress:
                 self.progress(tau, self.total_s, PHASES[phase], err_mm)
-            prev_t, prev_e, prev_x = m.t, x_e, x
+            prev_t, prev_e, prev_x = m.t, (x_e if ghost is None else ghost), x
 
             if not hand.pen_held():
                 out.status, out.reason = "diverged", f"pen lost at t={tau:.2f} s"

@@ -213,6 +213,52 @@ def test_gate_keeps_gross_outliers_out_of_control_and_estimation():
     assert off.status == "diverged" or ungated > 2 * gated  # what the outliers do unguarded
 
 
+class Coasting(GroundTruthSensor):
+    """A camera whose tracker takes in one bad frame (a 3 mm pose error) every 3 s and then
+    coasts on it: the next three frames carry no observation (``raw`` NaN) and ``x`` is its
+    filter's extrapolation, the bad frame's jump continued each frame (orca-sim through the
+    camera, seed 3666, 2 mm a frame)."""
+
+    def read(self):
+        m = super().read()
+        k = getattr(self, "_k", 0)
+        self._k = k + 1
+        phase = k % 45  # 3 s at 15 Hz
+        if k < 150 or phase > 3:  # from 10 s on (tracking): clean frames between the events
+            self._last = m.x
+            return m
+        if phase == 0:
+            self._jump = np.array([3e-3, 2e-3, 0.0])
+            self._bad = self._last + self._jump
+            return dataclasses.replace(m, x=self._bad.copy())  # seen: raw is x
+        self._bad = self._bad + self._jump * 0.6  # coasting on the filter's velocity
+        return dataclasses.replace(m, x=self._bad.copy(), raw=np.full(3, np.nan))
+
+
+def test_frames_without_an_observation_are_controlled_on_the_commands_not_the_coast():
+    """A frame the gate refuses, then frames with no observation whose ``x`` is the
+    sensor's coast from that frame: the loop controls on the last frame it trusted and the
+    commands since, so the tip stays on the circle (it followed the coast 5-13 mm away,
+    orca-sim seed 3666, and lost the pen)."""
+    J = np.random.default_rng(5).normal(0.0, 0.05, (3, N))
+    sensor = Coasting(Coasting.Config(rate=15.0, latency=1 / 15, noise=5e-5))
+    run = RunConfig(seed=2, settle_s=1.0, sweep_s=6.0, excite_settle_s=1.0, duration=24.0)
+    err = []
+
+    def on_step(s):
+        if s.phase == 2:
+            err.append(np.linalg.norm(s.x_true - s.x_ref))
+
+    est = RLSEstimator(RLSEstimator.Config(p_init=3e-3, p_floor=3e-4))
+    out = Loop(PlantHand(J), sensor, est, DampedPinvController(), CircleTask(), run,
+               on_step=on_step).run()
+    assert out.status == "completed", out.reason
+    assert out.timing["frames_rejected"] >= 6  # each of the 7 bad frames refused
+    # the tip never followed a coast: 0.24 mm at worst, 10.9 mm when the loop controlled on
+    # the sensor's x through the frames without an observation
+    assert max(err) < 1e-3, max(err)
+
+
 class DepthQuiet(GroundTruthSensor):
     """A camera far noisier across than in depth: 100 um per axis in x and y, 1 um in z."""
 
