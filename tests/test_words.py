@@ -222,11 +222,13 @@ def test_shadow_writes_no_on_paper_the_travel_leaves_no_ink_and_j_survives_the_m
     st = run.steps
     lifted = st["arm_z"] > 0.99 * 0.006  # fully up (arm.lift): the first lift
     down = st["pen"] > 0.5  # writing
-    # each stroke starts with the tip arm.press (1 mm) into the sheet, whose top is where
+    # each stroke starts with the tip arm.press (0.75 mm) into the sheet, whose top is where
     # the tip was at tracking start: the arm lowers until the pen touches, then presses
+    from jacctl_hands.mujoco.arm import SimArm
     starts = np.flatnonzero(np.diff(down.astype(int)) == 1) + 1
     depth = st["x_true_z"][0] - st["x_true_z"][starts]
-    assert len(starts) >= 3 and np.all(np.abs(depth - 0.001) < 3e-4), depth
+    press = SimArm.Config().press
+    assert len(starts) >= 3 and np.all(np.abs(depth - press) < 3e-4), depth
     assert lifted.any() and not (st["contact"][lifted] > 0.5).any()  # up: no ink
     # the sheet comes up under the lifted pen: no touch before the first lowering (it
     # marked the page where the excitation had left the tip)

@@ -7,11 +7,12 @@ now. The grip is not helped: friction at the finger pads carries the pen, as a r
 motion does. Between moves the mount is held at rest where the last move left it. The sheet
 (``--surface paper``) comes up under the pen when the arm first sets it down, not under the
 tip where the excitation left it (that touch left a mark before the text). The arm sets
-the pen down for every stroke, so its press (``arm.press``, 1 mm) absorbs one stroke's
+the pen down for every stroke, so its press (``arm.press``, 0.75 mm) absorbs one stroke's
 height drift, not a whole run's as the sheet's own 3 mm press without an arm does: on the
 twin's "hello" (orca-sim through the camera at the paper's sensing) 1 mm wrote the word
-10-30 % closer (mean xy) than 3 mm in each of 8 judged seeds both completed
-(docs/results.md).
+10-30 % closer (mean xy) than 3 mm in each of 8 judged seeds both completed, and 0.75 mm
+with the height servo below completed 60 of 60 fresh texts on three hands where 1 mm
+without it completed 56 (docs/results.md, "The press and the servo as defaults").
 
 Each lowering is guarded, as a real arm's is with a force sensor or the camera's height:
 when the hand does not control the height (xy on paper) the arm goes down until the pen
@@ -20,22 +21,21 @@ relative to the hand since the last stroke (the simulation reads that from the t
 height and the sheet's; the lifts and travel after it keep the same correction). Without
 it, a run's height drift moved the tip off the sheet or 2 mm into it within a word.
 
-While the pen is down the arm can hold it there (``follow_s`` > 0, e.g. 0.1 s; off by
-default): a height servo moves the mount up or down so that the tip stays ``press`` into
-the sheet however the fingers' uncontrolled height moves it, as an arm under force
-control keeps a pen on the page (the simulation servos on the tip's true height; a real
-arm would on its force sensor or the camera's tip height). It moves the hand vertically
-only, so the tip's path in the plane stays the fingers' (``in_hand_share`` is over the
-plane), and it is not a move: the estimator keeps learning through it. Measured
-(docs/results.md, "The arm holds the pen on the page"): set down once per stroke and
-held, the tip leaves the sheet for 0-21 % of a Wuji text's written path and the page
-loses that ink; with the servo none, and Wuji's pages read exactly 8 of 8 against 5.
-It is off by default because on a soft grip it pushes too: orca-sim on the XC330 servos
-(one contact point per fingertip) turned the pen in its grip when the servo pressed the
-hand down to bring a tip back, the tip skidded 13 mm, and two of three A-Z runs
-diverged. Telling that from a finger raising the tip needs more than the tip's height
-(a guard on "the tip no longer follows the hand down" also stopped it following the
-fingers); a force-limited servo is the next step.
+While the pen is down the arm holds it there (``follow_s``, 0.1 s; 0 turns it off): a
+height servo moves the mount up or down so that the tip stays ``press`` into the sheet
+however the fingers' uncontrolled height moves it, as an arm under force control keeps a
+pen on the page (the simulation servos on the tip's true height; a real arm would on its
+force sensor or the camera's tip height). It moves the hand vertically only, so the tip's
+path in the plane stays the fingers' (``in_hand_share`` is over the plane), and it is not a
+move: the estimator keeps learning through it. Measured (docs/results.md, "The arm holds
+the pen on the page"): set down once per stroke and held, the tip leaves the sheet for
+0-21 % of a Wuji text's written path and the page loses that ink; with the servo none.
+At the former 1 mm press the servo pushed too hard on a soft grip (orca-sim on the XC330
+servos, one contact point per fingertip: the pen turned in its grip as the servo pressed
+the hand down to bring a tip back, and two of three A-Z runs diverged); at 0.75 mm the
+twin's XC330 alphabet completes more often with it than without it (docs/results.md).
+A force-limited servo would tell a finger raising the tip from a pen turning in the grip;
+this one does not.
 """
 
 from __future__ import annotations
@@ -62,11 +62,11 @@ class SimArm(Arm):
                                 "(s); the estimator learns through it", "[0, 10]")
         reach: float = param(0.06, "largest offset from the start in each axis (m)",
                              "(0, 0.5]")
-        press: float = param(0.001, "how far the arm presses the pen into the sheet each "
+        press: float = param(0.00075, "how far the arm presses the pen into the sheet each "
                              "time it sets it down (m); without an arm the sheet is pressed "
                              "by hand.paper_press once, for the whole run", "[0, 0.01]")
-        follow_s: float = param(0.0, "time constant of the arm's height servo while the pen "
-                                "is down (s; 0.1 measured): it keeps the tip pressed by "
+        follow_s: float = param(0.1, "time constant of the arm's height servo while the pen "
+                                "is down (s): it keeps the tip pressed by "
                                 "`press` however the uncontrolled height moves it; 0 = off, "
                                 "the pen set down once per stroke and held there", "[0, 10]")
 
