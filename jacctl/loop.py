@@ -358,19 +358,21 @@ class Loop:
             x = np.asarray(m.x, float) - base
             outlier, ghost = False, None
             busy = stage.busy(m.t - t_start if tracking else None)  # the arm is moving
-            # where the last frame and the commands since put the tip
-            if (estimating and prev_t is not None and not np.all(np.isfinite(x_e[axes]))
-                    and np.all(np.isfinite(prev_e[axes]))):
-                # no raw frame: the sensor's estimate is its own extrapolation of what it
-                # last took in, which may be the frame the gate refused (orca-sim through
-                # the camera, seed 3666: a 3 mm pose error refused here, then its filter's
-                # drift, 2 mm a frame, followed); the commands since say more
-                ghost = prev_e.copy()
-                ghost[axes] += est.J @ history.moved(prev_t, m.t)
-                x = prev_x + (ghost - prev_e)
-            elif estimating and pair_ok and not busy:
+            # no raw frame: the sensor's estimate is its own extrapolation of what it last
+            # took in, which may be the frame the gate refused (orca-sim through the camera,
+            # seed 3666: a 3 mm pose error refused here, then its filter's drift, 2 mm a
+            # frame, followed); the last frame and the commands since say more
+            unseen = (prev_t is not None and not np.all(np.isfinite(x_e[axes]))
+                      and np.all(np.isfinite(prev_e[axes])))
+            if estimating and (unseen or (pair_ok and not busy)):
+                # where the last frame and the commands since put the tip
                 asked = est.J @ history.moved(prev_t, m.t)
-                if not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
+                if unseen:
+                    ghost = prev_e.copy()  # the next frame's base; never data
+                    ghost[axes] += asked
+                    x = prev_x.copy()
+                    x[axes] += asked
+                elif not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction
                     x_e, x = prev_e.copy(), prev_x.copy()
                     x_e[axes] += asked
