@@ -367,16 +367,14 @@ class Loop:
             if estimating and (unseen or (pair_ok and not busy)):
                 # where the last frame and the commands since put the tip
                 asked = est.J @ history.moved(prev_t, m.t)
+                pred_e, pred_x = prev_e.copy(), prev_x.copy()
+                pred_e[axes] += asked
+                pred_x[axes] += asked
                 if unseen:
-                    ghost = prev_e.copy()  # the next frame's base; never data
-                    ghost[axes] += asked
-                    x = prev_x.copy()
-                    x[axes] += asked
+                    ghost, x = pred_e, pred_x  # ghost: the next frame's base; never data
                 elif not gate.accept(float(np.linalg.norm((x_e - prev_e)[axes] - asked))):
                     outlier, pair_ok = True, False  # not data; control on the prediction
-                    x_e, x = prev_e.copy(), prev_x.copy()
-                    x_e[axes] += asked
-                    x[axes] += asked
+                    x_e, x = pred_e, pred_x
             if t0 is None:
                 t0 = prev_t = m.t
                 prev_e = x_e
