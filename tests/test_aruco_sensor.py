@@ -108,6 +108,42 @@ def test_gate_rejects_outliers_and_coasts_through_dropouts(model):
     assert e.max() < 2.0, e.max()  # ungated, 10-30 mm outliers would pass through
 
 
+def misread_run(model, gate, frames=(45, 55, 56), shift=(0.0, 1.5)):
+    """70 frames at 30 Hz; the pen marker's first corner read ``shift`` px off in the
+    ``frames``-th frames that show it (an edge locked on something else)."""
+    hand = ScriptedPenHand(model)
+    sensor = ArucoSensor(ArucoSensor.Config(rate=30.0, misread_gate=gate))
+    sensor.open(hand, np.random.default_rng(1))
+    detect, seen = sensor.detector.detect, [0]
+
+    def misreading(img):
+        d = detect(img)
+        if 10 in d:
+            seen[0] += 1
+            if seen[0] in frames:
+                d[10] = d[10].copy()
+                d[10][0] += shift
+        return d
+
+    sensor.detector.detect = misreading
+    ms = [sensor.read() for _ in range(70)]
+    stats = sensor.stats()
+    sensor.close()
+    e = np.array([np.linalg.norm(m.x - m.truth) for m in ms if m.valid]) * 1e3
+    return e.max(), stats
+
+
+def test_a_misread_corner_is_refused_by_its_reprojection(model):
+    # one corner 1.5 px off moves the tip millimetres (the 14 cm tag-to-tip lever) and
+    # can pass the tip filter's gate; the pose's corners no longer fit a square, by ~15x
+    # the rendered frames' usual residual
+    worst, stats = misread_run(model, gate=0.0)
+    assert stats["misread"] == 0 and worst > 3.0, worst
+    worst, stats = misread_run(model, gate=5.0)
+    assert stats["misread"] == 3 and stats["rejected"] == 0
+    assert worst < 1.0, worst
+
+
 def test_stale_after_the_coast_limit(model):
     hand = ScriptedPenHand(model)
     sensor = ArucoSensor(ArucoSensor.Config(noise=0.0, blur=0.0, rate=10.0, coast_s=0.25,

@@ -13,7 +13,9 @@
 * :func:`marker_pose_candidates` / :func:`choose_pose`: both ``SOLVEPNP_IPPE_SQUARE``
   solutions of the pen marker and the choice between them by a prior on the marker's
   normal (the previous pose's, else the expected one), never by reprojection error,
-  which flips between the two on small markers.
+  which flips between the two on small markers. :func:`reprojection_rms`: how well the
+  chosen pose explains the corners (the sensor refuses a pose that explains them many
+  times worse than usual).
 """
 
 from __future__ import annotations
@@ -243,6 +245,17 @@ def marker_pose_candidates(corners, size, K, dist) -> list[tuple[np.ndarray, np.
     for r, t in zip(rvecs[:n], tvecs[:n]):
         out.append((cv2.Rodrigues(r)[0], np.asarray(t, float).ravel()))
     return out
+
+
+def reprojection_rms(corners, size, R, t, K, dist) -> float:
+    """RMS distance (px) between a square marker's detected corners and those its pose
+    ``(R, t)`` projects: 8 numbers fitted by 6, so a pose fitted to image noise leaves a
+    residual on the scale of that noise, and a misread corner (an edge locked on a
+    finger, a blurred side) one many times larger, where the tip's error is largest."""
+    uv, _ = cv2.projectPoints(square_points(size), cv2.Rodrigues(np.asarray(R, float))[0],
+                              np.asarray(t, float), K, dist)
+    d = uv.reshape(4, 2) - np.asarray(corners, float).reshape(4, 2)
+    return float(np.sqrt((d**2).sum(1).mean()))
 
 
 def choose_pose(candidates, prior_R: np.ndarray | None = None,

@@ -35,7 +35,14 @@ from jacctl import JacctlError, Measurement, Sensor, SimulatedHand, param
 
 from ..frames import FrameClock
 from .camera import MujocoCameraSource, WebcamSource
-from .detect import Layout, MarkerDetector, PaperFrame, choose_pose, marker_pose_candidates
+from .detect import (
+    Layout,
+    MarkerDetector,
+    PaperFrame,
+    choose_pose,
+    marker_pose_candidates,
+    reprojection_rms,
+)
 from .tracker import TipFilter
 
 GEOMETRY_TEXT = "aruco_markers"  # the custom text jacctl_hands.markers.add_markers writes
@@ -73,6 +80,10 @@ def no_view_line(view: dict) -> str:
             f"{rej}); set sensor.camera=NAME (a camera of the model), or another pen "
             f"(hand.pen_length / hand.tip_offset: the marker needs free shaft beside the "
             f"fingers), or --sensor ground-truth")
+
+
+#: poses the misread test's median spans, and the fewest it needs before it judges any
+MISREAD_WINDOW, MISREAD_MIN = 300, 20
 
 
 class ArucoSensor(Sensor):
@@ -123,6 +134,10 @@ class ArucoSensor(Sensor):
         accel_noise: float = param(0.05, "Kalman white-acceleration density (m/s^2/sqrt(Hz))",
                                    "(0, 100]")
         gate: float = param(16.0, "Mahalanobis gate on d^2 (3 dof)", "(0, inf)")
+        misread_gate: float = param(
+            5.0, "refuse a pen pose whose corner reprojection RMS exceeds this multiple of "
+                 "the run's running median (a misread corner; Gaussian corner noise exceeds 5x "
+                 "once in 3e7 frames); 0 = off", "[0, inf)")
         resync_after: int = param(3, "consecutive consistent rejections before re-sync",
                                   "[1, 1000]")
         resync_spread: float = param(0.005, "max spread of those rejections (m)", "(0, 1]")
@@ -233,9 +248,11 @@ class ArucoSensor(Sensor):
         self.filter = TipFilter(c.meas_noise, c.accel_noise, c.gate, c.resync_after,
                                 c.resync_spread, c.coast_s)
         self.prev_R, self.prev_t = None, -np.inf
+        self.reproj: deque = deque(maxlen=MISREAD_WINDOW)  # the pen pose's recent RMS (px)
         self.times: list[float] = []  # perception seconds per frame (detect..filter)
         self.counts = dict(frames=0, pen_seen=0, pending=0, accepted=0, rejected=0, resync=0,
-                           missing=0, dropped=0, outliers=0, invalid=0, crops=0, full_frames=0)
+                           missing=0, dropped=0, outliers=0, invalid=0, crops=0, full_frames=0,
+                           misread=0)
         self.ages: list[float] = []  # delivery - capture time per delivered frame (s)
         self.t0 = hand.time if self.sim else None
         if self.sim:
@@ -374,7 +391,18 @@ class ArucoSensor(Sensor):
                                        is not None else self.layout.paper_normal)
         R, t = choose_pose(cands, self.prior_R(), prior_normal)
         tip_cam = R @ self.layout.tip_offset + t
-        return self.paper.to_paper(tip_cam), dets, (R, t)
+        rms = reprojection_rms(corners, self.layout.pen_size, R, t, self.K, self.dist)
+        return self.paper.to_paper(tip_cam), dets, (R, t, rms)
+
+    def misread(self, rms: float) -> bool:
+        """Whether a pen pose whose corners reproject at ``rms`` px is a misread: more than
+        ``misread_gate`` times the median of the last ``MISREAD_WINDOW`` poses' (every one
+        counts, so the median follows a camera whose noise changes, and the rare misreads
+        cannot move it)."""
+        gate, hist = self.config.misread_gate, self.reproj
+        bad = gate > 0 and len(hist) >= MISREAD_MIN and rms > gate * float(np.median(hist))
+        hist.append(rms)
+        return bad
 
     def prior_R(self):
         """The previous accepted pen rotation (camera frame) if recent, else None."""
@@ -397,6 +425,9 @@ class ArucoSensor(Sensor):
             self.pen_track = [*self.pen_track[-1:], (t, pen.mean(0))]
         if z is not None:
             self.counts["pen_seen"] += 1
+            if self.misread(pose[2]):  # the tip of a misread corner is mm off: no measurement
+                z = None
+                self.counts["misread"] += 1
         if c.dropouts or c.outliers:
             u = self.fault_rng.random()
             if u < c.dropouts:
