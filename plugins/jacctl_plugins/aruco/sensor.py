@@ -4,9 +4,10 @@ Pipeline per frame (see docs/perception.md): grab (webcam, or render the MuJoCo 
 at the frame's capture time after advancing the simulated hand to it) -> detect markers
 unrefined, refine each one's corners -> the paper frame from the desk markers (first
 frames, full frames, then frozen) -> the pen marker's IPPE_SQUARE pose chosen by a prior
--> tip = pose + calibrated offset, in the paper frame -> constant-velocity Kalman filter
-with a Mahalanobis gate -> ``Measurement`` with the capture time. ``valid=False`` once no
-measurement has been accepted for ``coast_s``.
+(refused if its corners reproject ``misread_gate`` times worse than the run's median: a
+misread corner) -> tip = pose + calibrated offset, in the paper frame -> constant-velocity
+Kalman filter with a Mahalanobis gate -> ``Measurement`` with the capture time.
+``valid=False`` once no measurement has been accepted for ``coast_s``.
 
 Rendered frames (``source = "mujoco"``): once the paper frame is frozen only a crop
 around the pen marker's predicted position is rendered (``render = "crop"``, the full
